@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pipeline.parameters import Infrastructure, Vehicle
+from pipeline.physics.parameters import Infrastructure, Vehicle
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 

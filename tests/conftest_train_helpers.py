@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal as sps
 
-from pipeline import dataset as D
+from pipeline.storage import dataset as D
 
 AXLE_OFFSETS_M = np.array([0.0, 2.5, 19.0, 21.5])  # behind the leading axle
 FS_HZ = 1000.0

@@ -12,7 +12,7 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline import dataset as D
+from pipeline.storage import dataset as D
 
 N_AXLES = 4
 

@@ -5,13 +5,15 @@ import pytest
 from scipy.optimize import curve_fit
 from scipy.signal import welch
 
-from pipeline import linear_model, modal
-from pipeline.drive_by import ContactLossError, DriveBySettings, choose_step, period_error, simulate_drive_by
-from pipeline.elements import element_geometry, track_set
-from pipeline.irregularity import IrregularitySpec, synthesize
-from pipeline.mbs import CoachTrackModel
-from pipeline.profiles import sample_profile
-from pipeline.track import build_track
+from pipeline.physics import linear_model
+
+from pipeline.physics import modal
+from pipeline.simulation.drive_by import ContactLossError, DriveBySettings, choose_step, period_error, simulate_drive_by
+from pipeline.physics.elements import element_geometry, track_set
+from pipeline.track.irregularity import IrregularitySpec, synthesize
+from pipeline.simulation.model import CoachTrackModel
+from pipeline.track.profiles import sample_profile
+from pipeline.track.ground_truth import build_track
 
 STEP_S = 1e-3  # what sim.step_s=auto picks below 37 Hz
 
@@ -135,8 +137,8 @@ def test_accelerometer_noise_is_added(vehicle, infrastructure):
 
 
 def test_track_feed_sends_small_steps_and_nothing_when_constant(vehicle, infrastructure):
-    from pipeline.drive_by import TrackFeed
-    from pipeline.track import Track
+    from pipeline.simulation.drive_by import TrackFeed
+    from pipeline.track.ground_truth import Track
 
     x = np.linspace(0.0, 20.0, 81)
     k_sl = np.where((x > 8) & (x < 9), 0.3, 1.0) * 3e8  # a hanging sleeper: 70 % loss over one cell

@@ -11,10 +11,12 @@ import pyarrow.dataset as pads
 import pytest
 from hydra import compose, initialize_config_dir
 
-from pipeline import dataset, generate
-from pipeline.elements import mbs_subgrade_frequency
-from pipeline.modeling import solve_modeling_solution
-from pipeline.parameters import Infrastructure, Vehicle
+from pipeline.storage import dataset
+
+from pipeline.generation import app as generate
+from pipeline.physics.elements import mbs_subgrade_frequency
+from pipeline.physics.modeling import solve_modeling_solution
+from pipeline.physics.parameters import Infrastructure, Vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = str(ROOT / "conf")

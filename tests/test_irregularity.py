@@ -18,7 +18,7 @@ import pytest
 from omegaconf import OmegaConf
 from scipy import integrate, signal
 
-from pipeline import irregularity as irr
+from pipeline.track import irregularity as irr
 
 OFF = {"enabled": False}
 CONF = Path(__file__).resolve().parents[1] / "conf" / "irregularity"

@@ -3,10 +3,12 @@
 import numpy as np
 import pytest
 
-from pipeline import linear_model, modal
-from pipeline.elements import element_geometry, layer_sets, mbs_subgrade_frequency, track_set
-from pipeline.mbs import CoachTrackModel
-from pipeline.parameters import TrackSet
+from pipeline.physics import linear_model
+
+from pipeline.physics import modal
+from pipeline.physics.elements import element_geometry, layer_sets, mbs_subgrade_frequency, track_set
+from pipeline.simulation.model import CoachTrackModel
+from pipeline.physics.parameters import TrackSet
 
 
 def nominal_set(infrastructure, vehicle, **soil) -> TrackSet:

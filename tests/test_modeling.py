@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pipeline import modeling as ms
+from pipeline.physics import modeling as ms
 
 NOMINAL = dict(
     subgrade_density_kgm3=2000.0, poisson_ratio=0.3, ballast_height_m=0.3,

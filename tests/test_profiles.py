@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from pipeline.modeling import p_wave_velocity
-from pipeline.profiles import (
+from pipeline.physics.modeling import p_wave_velocity
+from pipeline.track.profiles import (
     SupportProfile,
     gaussian_field,
     sample_profile,

@@ -15,9 +15,9 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from conftest_train_helpers import AXLE_OFFSETS_M, write_synthetic_dataset
-from pipeline import dataset as D
-from pipeline import features as F
-from pipeline import train as T
+from pipeline.storage import dataset as D
+from pipeline.learning import features as F
+from pipeline.learning import app as T
 
 REPO = Path(__file__).resolve().parents[1]
 CONF = REPO / "conf"

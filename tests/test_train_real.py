@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 from hydra import compose, initialize_config_dir
 
-from pipeline import features as F
-from pipeline import train as T
-from pipeline.generate import generate
+from pipeline.learning import features as F
+from pipeline.learning import app as T
+from pipeline.generation.app import generate
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
 

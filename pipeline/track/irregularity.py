@@ -62,7 +62,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import fft, integrate
 
-from .parameters import config_error, to_plain
+from pipeline.physics.parameters import config_error, to_plain
 
 __all__ = [
     "SPECTRA",

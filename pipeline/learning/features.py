@@ -63,7 +63,7 @@ from scipy import signal as sps
 from scipy.ndimage import uniform_filter1d
 from sklearn.base import BaseEstimator, RegressorMixin
 
-from pipeline import dataset as D
+from pipeline.storage import dataset as D
 
 __all__ = [
     "LABELS",

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .linear_model import DOF_NAMES
+from pipeline.physics.linear_model import DOF_NAMES
 
 SPRUNG_PREFIXES = ("car_body", "bogie")
 SUBGRADE_PREFIXES = ("axle", "sleeper", "ballast", "subgrade")

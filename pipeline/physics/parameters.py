@@ -11,7 +11,7 @@ from typing import Any, Mapping
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
-from .modeling import check_non_negative, check_poisson, check_positive
+from pipeline.physics.modeling import check_non_negative, check_poisson, check_positive
 
 __all__ = ["Vehicle", "Infrastructure", "TrackSet", "to_plain", "config_error"]
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import spectrogram
 
-from . import dataset
-from .atomic import atomic_write
+from pipeline.storage import dataset
+from pipeline.storage.atomic import atomic_write
 
 
 def plot_run(root: str | Path, run_id: int, path: str | Path, axle: int = 1) -> Path:

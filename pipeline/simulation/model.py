@@ -21,8 +21,8 @@ import exudyn.itemInterface as ei
 import numpy as np
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
-from .linear_model import DOF_NAMES, N_SETS, SET_LAYERS
-from .parameters import TrackSet, Vehicle
+from pipeline.physics.linear_model import DOF_NAMES, N_SETS, SET_LAYERS
+from pipeline.physics.parameters import TrackSet, Vehicle
 
 GRAVITY_MS2 = 9.81
 _VERTICAL = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # Mass1D local x -> global y

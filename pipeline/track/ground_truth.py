@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .elements import element_geometry, mbs_subgrade_frequency
-from .parameters import Infrastructure, Vehicle
-from .profiles import SupportProfile
+from pipeline.physics.elements import element_geometry, mbs_subgrade_frequency
+from pipeline.physics.parameters import Infrastructure, Vehicle
+from pipeline.track.profiles import SupportProfile
 
 #: columns interpolated at the axle positions for the signals table
 GROUND_TRUTH_COLUMNS = ("f1_hz", "fsim_hz", "h_su_m", "rho_su_kgm3", "e_su_pa", "c_p_ms", "k_su_npm")

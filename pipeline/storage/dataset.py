@@ -53,7 +53,7 @@ import pyarrow.compute as pc
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
-from .atomic import AtomicFile, atomic_write
+from pipeline.storage.atomic import AtomicFile, atomic_write
 
 __all__ = [
     "SCHEMA_VERSION",

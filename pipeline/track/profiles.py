@@ -64,8 +64,8 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.parameters import config_error, to_plain
-from pipeline.modeling import (
+from pipeline.physics.parameters import config_error, to_plain
+from pipeline.physics.modeling import (
     check_poisson,
     check_positive,
     layer_frequency,

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .parameters import TrackSet, Vehicle
+from pipeline.physics.parameters import TrackSet, Vehicle
 
 N_SETS = 4
 SET_LAYERS = ("sleeper", "ballast", "subgrade")

@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import linear_model, modal
-from .modeling import solve_modeling_solution
-from .parameters import Infrastructure, TrackSet, Vehicle
+from pipeline.physics import linear_model
+
+from pipeline.physics import modal
+from pipeline.physics.modeling import solve_modeling_solution
+from pipeline.physics.parameters import Infrastructure, TrackSet, Vehicle
 
 DIAMETER_METHODS = ("eq7", "chain", "mbs")
 _THETA_BRACKET_M = (1e-3, 30.0)

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mbs import CoachTrackModel
-from .parameters import Infrastructure, TrackSet, Vehicle
-from .track import GROUND_TRUTH_COLUMNS, Track
+from pipeline.simulation.model import CoachTrackModel
+from pipeline.physics.parameters import Infrastructure, TrackSet, Vehicle
+from pipeline.track.ground_truth import GROUND_TRUTH_COLUMNS, Track
 
 
 class ContactLossError(RuntimeError):

@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import dataset
-from .atomic import atomic_write
-from .drive_by import DriveBySettings, axle_schedule, choose_step, simulate_drive_by
-from .irregularity import IrregularitySpec, check_excitation, synthesize
-from .parameters import Infrastructure, Vehicle
-from .profiles import sample_profile
-from .track import build_track
+from pipeline.storage import dataset
+from pipeline.storage.atomic import atomic_write
+from pipeline.simulation.drive_by import DriveBySettings, axle_schedule, choose_step, simulate_drive_by
+from pipeline.track.irregularity import IrregularitySpec, check_excitation, synthesize
+from pipeline.physics.parameters import Infrastructure, Vehicle
+from pipeline.track.profiles import sample_profile
+from pipeline.track.ground_truth import build_track
 
 RECORDS_DIR = Path("meta") / "runs"
 #: profile columns written to ``profiles/`` (x grid of the support profile)

@@ -1,0 +1,156 @@
+"""Throughput benchmark: ``python -m pipeline.bench`` (``make bench``).
+
+Measures, with medians over ``repeats`` (the machine is noisy):
+
+- one fixed drive-by (``length_m`` at ``speed_kmh``, default step and 1 kHz output, the
+  ``mixed`` profile and German low-disturbance irregularity, fixed seed), each repeat in a
+  fresh worker process: wall time, simulated track-km per core-minute
+  (``km_per_core_minute``), integration steps per second;
+- peak resident memory of a worker (``ru_maxrss``) for each of ``memory_lengths_m``, to show
+  that it does not grow with the track length beyond the output it writes;
+- the wall time of the same small dataset with ``pool.n_jobs=1`` and ``2``, and
+  ``parallel_efficiency = t1 / (2 t2)``.
+
+Writes ``data/bench/bench.json`` and prints a summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import multiprocessing
+import os
+import platform
+import resource
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import DictConfig, OmegaConf
+
+from pipeline import __version__
+from pipeline.storage.atomic import atomic_write
+from pipeline.generation.app import check_config, generate
+from pipeline.simulation.drive_by import DriveBySettings, axle_schedule
+from pipeline.simulation.model import exudyn_version
+from pipeline.physics.parameters import Vehicle
+from pipeline.generation.run import simulate_run
+
+log = logging.getLogger(__name__)
+from pipeline.config.paths import CONF_DIR
+
+
+def generator_config(overrides: list[str]) -> DictConfig:
+    """The generator's config with ``overrides`` (outside any running Hydra app)."""
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(config_name="generate", overrides=overrides)
+
+
+def _drive_by_in_worker(plain: dict, seed: int) -> dict:
+    """One drive-by in this (fresh) process: wall time, steps, peak memory."""
+    scalars: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:  # a worker writes its run, as in a dataset
+        start = time.perf_counter()
+        simulate_run(plain, seed, scalars, root=tmp, run_id=0)
+        wall = time.perf_counter() - start
+    vehicle = Vehicle.from_config(plain["vehicle"])
+    settings = DriveBySettings(speed_ms=scalars["speed_ms"], length_m=scalars["length_m"],
+                               lead_in_m=plain["sim"]["lead_in_m"], step_s=scalars["step_s"])
+    steps = axle_schedule(vehicle, settings)[1] / scalars["step_s"]
+    return {"wall_s": wall, "steps": steps, "step_s": scalars["step_s"],
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def drive_by(plain: dict, seed: int) -> dict:
+    """Run ``_drive_by_in_worker`` in a fresh spawned process (clean memory high-water mark)."""
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        return pool.apply(_drive_by_in_worker, (plain, seed))
+
+
+def dataset_wall_s(overrides: list[str], n_jobs: int) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = generator_config([*overrides, f"dataset.root={tmp}", f"pool.n_jobs={n_jobs}"])
+        start = time.perf_counter()
+        generate(cfg, progress=False)
+        return time.perf_counter() - start
+
+
+def run_benchmark(cfg: DictConfig) -> dict:
+    base = [f"sim.length_m={cfg.length_m}", f"sim.speed_kmh={cfg.speed_kmh}", "sim.speed_spread_kmh=0",
+            "profile=mixed", "irregularity=german_low"]
+    plain = OmegaConf.to_container(generator_config(base), resolve=True)
+    check_config(plain)
+    runs = []
+    for i in range(cfg.repeats):
+        runs.append(drive_by(plain, cfg.seed))
+        log.info("drive-by %d/%d: %.2f s", i + 1, cfg.repeats, runs[-1]["wall_s"])
+    wall = statistics.median(r["wall_s"] for r in runs)
+    km = cfg.length_m / 1000.0
+    memory = {}
+    for length in cfg.memory_lengths_m:
+        probe = OmegaConf.to_container(generator_config([*base[1:], f"sim.length_m={length}"]), resolve=True)
+        memory[str(length)] = drive_by(probe, cfg.seed)["peak_rss_mb"]
+        log.info("peak memory at %g m: %.0f MB", length, memory[str(length)])
+    pool_walls = {}
+    for n_jobs in (1, 2):
+        pool_walls[n_jobs] = statistics.median(dataset_wall_s(list(cfg.dataset_overrides), n_jobs) for _ in range(cfg.repeats))
+        log.info("dataset with n_jobs=%d: %.2f s", n_jobs, pool_walls[n_jobs])
+    return {
+        "benchmark": {"length_m": cfg.length_m, "speed_kmh": cfg.speed_kmh, "step_s": runs[0]["step_s"],
+                      "output_rate_hz": plain["sim"]["output_rate_hz"], "repeats": cfg.repeats},
+        "drive_by_wall_s": wall,
+        "drive_by_wall_s_all": [r["wall_s"] for r in runs],
+        "km_per_core_minute": km / (wall / 60.0),
+        "steps_per_second": statistics.median(r["steps"] / r["wall_s"] for r in runs),
+        "peak_rss_mb": statistics.median(r["peak_rss_mb"] for r in runs),
+        "peak_rss_mb_by_length_m": memory,
+        "dataset": {"overrides": list(cfg.dataset_overrides), "wall_s_n_jobs_1": pool_walls[1],
+                    "wall_s_n_jobs_2": pool_walls[2]},
+        "parallel_efficiency": pool_walls[1] / (2.0 * pool_walls[2]),
+        "machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()},
+        "versions": {"pipeline": __version__, "exudyn": exudyn_version()},
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+def parse_args(argv=None) -> DictConfig:
+    parser = argparse.ArgumentParser(prog="python -m pipeline.bench", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--length-m", type=float, default=1000.0, help="track length of the fixed drive-by")
+    parser.add_argument("--speed-kmh", type=float, default=80.0)
+    parser.add_argument("--repeats", type=int, default=3, help="repeats for the medians")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--memory-lengths-m", type=float, nargs="+", default=[500.0, 2000.0])
+    parser.add_argument("--dataset", nargs="*", default=["dataset=small"],
+                        help="generator overrides of the small dataset timed with n_jobs 1 and 2")
+    parser.add_argument("--output", default="data/bench/bench.json")
+    args = parser.parse_args(argv)
+    if args.repeats < 1 or args.length_m <= 0:
+        parser.error(f"--repeats must be >= 1 and --length-m > 0 ({args.repeats}, {args.length_m} given)")
+    return OmegaConf.create({"length_m": args.length_m, "speed_kmh": args.speed_kmh, "repeats": args.repeats,
+                             "seed": args.seed, "memory_lengths_m": args.memory_lengths_m,
+                             "dataset_overrides": args.dataset, "output": args.output})
+
+
+def main(argv=None) -> dict:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    cfg = parse_args(argv)
+    result = run_benchmark(cfg)
+    out = Path(cfg.output)
+    atomic_write(out, lambda p: p.write_text(json.dumps(result, indent=2)))
+    print(f"drive-by {cfg.length_m:g} m at {cfg.speed_kmh:g} km/h: {result['drive_by_wall_s']:.2f} s (median of "
+          f"{cfg.repeats}) = {result['km_per_core_minute']:.1f} km per core-minute, "
+          f"{result['steps_per_second']:.0f} steps/s, peak memory {result['peak_rss_mb']:.0f} MB")
+    print("peak memory by track length: " + ", ".join(f"{k} m: {v:.0f} MB" for k, v in result["peak_rss_mb_by_length_m"].items()))
+    print(f"dataset n_jobs=1 {result['dataset']['wall_s_n_jobs_1']:.1f} s, n_jobs=2 "
+          f"{result['dataset']['wall_s_n_jobs_2']:.1f} s: parallel efficiency {result['parallel_efficiency']:.2f}")
+    print(f"wrote {out}")
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,256 @@
+"""The paper's sensitivity analysis (section 3, Table 4, Figures 2-6), run on our MBS.
+
+``python -m pipeline.validate`` (``make validate``) writes to ``output_dir``
+(default ``data/validation/``): ``sensitivity.parquet`` (one row per parameter x value x
+height x diameter method), one figure per Table 4 parameter (theta vs height and
+f1/f_sim vs height, one curve per value, like the paper's Figures 2-6),
+``calibration.png`` (error of each diameter method) and ``report.md``, which states with
+the model's numbers which of the paper's findings hold.
+
+f_sim is always exudyn's: each row builds a fresh standstill ``CoachTrackModel``, runs
+exudyn's eigen-solver and picks the subgrade mode by modal assurance.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import hydra
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from pipeline.physics import linear_model
+
+from pipeline.physics import modal
+from pipeline.storage.atomic import atomic_dir
+from pipeline.physics.elements import DIAMETER_METHODS, check_method, element_geometry, track_set
+from pipeline.simulation.model import CoachTrackModel
+from pipeline.physics.parameters import Infrastructure, Vehicle
+from pipeline.config.paths import CONF_DIR
+
+log = logging.getLogger(__name__)
+
+COLUMNS = ["parameter", "value", "h_su_m", "theta_m", "m_su_kg", "m_ba_kg", "k_su_npm",
+           "f1_hz", "fsim_hz", "ratio", "flag"]
+NOMINAL_HEIGHT_M = 3.0
+
+
+def exudyn_subgrade_mode(vehicle: Vehicle, sets: dict) -> modal.SubgradeMode:
+    """Subgrade mode of the standstill exudyn model for one set of element values."""
+    ts = track_set(sets)
+    freqs, shapes = CoachTrackModel(vehicle, ts).undamped_modes()
+    mass = np.diagonal(linear_model.assemble(vehicle, ts).mass, axis1=1, axis2=2)
+    return modal.identify_subgrade_mode(freqs[None], shapes[None], mass)
+
+
+def _with_value(vehicle: Vehicle, infra: Infrastructure, key: str, value: float):
+    group, name = key.split(".", 1)
+    if group == "vehicle" and name in Vehicle.__dataclass_fields__:
+        return vehicle.with_(**{name: float(value)}), infra
+    if group == "infrastructure" and name in Infrastructure.__dataclass_fields__:
+        return vehicle, infra.with_(**{name: float(value)})
+    raise ValueError(f"sensitivity key {key!r} is not a vehicle.* or infrastructure.* parameter")
+
+
+def check_config(cfg: DictConfig) -> None:
+    """Every error in the validation config, before any model is built."""
+    for method in cfg.methods:
+        check_method(method)
+    heights = np.asarray(cfg.heights_m, dtype=float)
+    if heights.size == 0 or np.any(~(heights > 0)):
+        raise ValueError(f"heights_m must be a non-empty list of positive heights ({list(heights)} given)")
+    vehicle = Vehicle.from_config(cfg.vehicle)
+    infra = Infrastructure.from_config(cfg.infrastructure)
+    for parameter, spec in cfg.sensitivity.items():
+        for value in spec["values"]:
+            v, i = _with_value(vehicle, infra, spec["key"], value)
+            Vehicle.from_config(v.__dict__)  # re-check the changed value
+            Infrastructure.from_config(i.__dict__)
+
+
+def sensitivity_table(cfg: DictConfig, progress: bool = True) -> pd.DataFrame:
+    """Every Table 4 value x height x diameter method: MS geometry, exudyn f_sim, ratio."""
+    check_config(cfg)
+    vehicle0 = Vehicle.from_config(cfg.vehicle)
+    infra0 = Infrastructure.from_config(cfg.infrastructure)
+    heights = np.asarray(cfg.heights_m, dtype=float)
+    cases = [(p, s["key"], float(v), m) for p, s in cfg.sensitivity.items() for v in s["values"] for m in cfg.methods]
+    rows = []
+    for parameter, key, value, method in tqdm(cases, desc="sensitivity", disable=not progress):
+        vehicle, infra = _with_value(vehicle0, infra0, key, value)
+        g = element_geometry(infra, vehicle, method, h_su_m=heights)
+        for i, h in enumerate(heights):
+            sets = {k: np.asarray(v)[i] for k, v in g["sets"].items()}
+            if np.isfinite(g["theta_m"][i]):
+                mode = exudyn_subgrade_mode(vehicle, sets)
+                fsim, flag, mac, share = mode.frequency_hz[0], mode.flag[0], mode.mac[0], mode.sprung_energy_share[0]
+            else:
+                fsim, flag, mac, share = np.nan, "no_geometry", np.nan, np.nan
+            f1 = float(np.asarray(g["f1_hz"]).flat[i] if np.ndim(g["f1_hz"]) else g["f1_hz"])
+            rows.append({
+                "parameter": parameter, "value": value, "h_su_m": h, "theta_m": g["theta_m"][i],
+                "m_su_kg": sets["subgrade_mass_kg"], "m_ba_kg": sets["ballast_mass_kg"],
+                "k_su_npm": float(np.asarray(g["k_su_npm"])), "f1_hz": f1, "fsim_hz": fsim,
+                "ratio": f1 / fsim, "flag": flag, "diameter_method": method, "mac": mac,
+                "sprung_energy_share": share,
+            })
+    table = pd.DataFrame(rows)
+    return table[COLUMNS + ["diameter_method", "mac", "sprung_energy_share"]]
+
+
+# --- figures ------------------------------------------------------------------------
+
+def write_figures(table: pd.DataFrame, out: Path) -> list[Path]:
+    """theta vs height and f1/f_sim vs height per parameter (eq7), and the method errors."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    paper = table[table.diameter_method == "eq7"]
+    for parameter, group in paper.groupby("parameter", sort=False):
+        fig, (ax_theta, ax_ratio) = plt.subplots(1, 2, figsize=(10, 4))
+        for value, curve in group.groupby("value"):
+            ax_theta.plot(curve.h_su_m, curve.theta_m, "o-", label=f"{value:g}")
+            ax_ratio.plot(curve.h_su_m, curve.ratio, "o-", label=f"{value:g}")
+            flagged = curve[curve.flag == "local_resonance"]
+            ax_ratio.plot(flagged.h_su_m, flagged.ratio, "kx", ms=10)
+        ax_theta.set(xlabel="subgrade height h_su [m]", ylabel="element diameter theta [m]", title=f"(a) {parameter}")
+        ax_ratio.axhline(1.0, color="grey", lw=0.8)
+        ax_ratio.set(xlabel="subgrade height h_su [m]", ylabel="f1 / f_sim [-]", title=f"(b) {parameter} (x: local resonance)")
+        ax_theta.legend(title=parameter, fontsize=8)
+        for ax in (ax_theta, ax_ratio):
+            ax.grid(alpha=0.3)
+        fig.tight_layout()
+        path = out / f"sensitivity_{parameter}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k, (method, group) in enumerate(table.groupby("diameter_method", sort=False)):
+        ok = group[group.flag == ""]
+        jitter = (k - 1) * 0.12
+        ax.semilogy(ok.h_su_m + jitter, np.abs(ok.ratio - 1) * 100 + 1e-4, "o", alpha=0.6, label=method)
+    ax.axhline(0.5, color="k", ls="--", lw=0.8, label="0.5 %")
+    ax.axhline(5.0, color="r", ls=":", lw=0.8, label="5 %")
+    ax.set(xlabel="subgrade height h_su [m]", ylabel="|f1 / f_sim - 1| [%]", title="Diameter methods: error of the MBS subgrade mode")
+    ax.legend()
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    path = out / "calibration.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return paths + [path]
+
+
+# --- report -------------------------------------------------------------------------
+
+def _verdict(holds: bool) -> str:
+    return "**holds**" if holds else "**does not hold**"
+
+
+def write_report(table: pd.DataFrame, cfg: DictConfig, out: Path) -> Path:
+    """report.md: each paper finding with the numbers this model gives."""
+    paper = table[table.diameter_method == "eq7"]
+    clean = paper[paper.flag == ""]
+    nominal_vehicle = Vehicle.from_config(cfg.vehicle)
+    nominal_infra = Infrastructure.from_config(cfg.infrastructure)
+    nominal_values = {p: float(OmegaConf.select(cfg, s["key"])) for p, s in cfg.sensitivity.items()}
+    nominal = paper[(paper.parameter == "k_su_npm") & np.isclose(paper.value, nominal_values["k_su_npm"])
+                    & np.isclose(paper.h_su_m, NOMINAL_HEIGHT_M)].iloc[0]
+    nominal_error = abs(nominal.ratio - 1) * 100
+    lines = ["# Sensitivity analysis of the modeling solution (paper section 3)", "",
+             f"Coach: {nominal_vehicle.car_body_mass_kg:g} kg car body, k_v,s1 {nominal_vehicle.primary_stiffness_npm:g} N/m; "
+             f"track: k_i,su {nominal_infra.subgrade_stiffness_npm:g} N/m, rho_su {nominal_infra.subgrade_density_kgm3:g} kg/m3. "
+             f"f_sim from exudyn's eigen-solver, subgrade mode by mass-weighted modal assurance. "
+             f"{len(paper)} configurations per diameter method.", "",
+             "## Findings of the paper, checked", ""]
+    lines.append(f"1. *Error under 5 % at the nominal configuration*: f1 = {nominal.f1_hz:.2f} Hz, "
+                 f"f_sim = {nominal.fsim_hz:.2f} Hz, theta = {nominal.theta_m:.4f} m, error {nominal_error:.2f} % - "
+                 f"{_verdict(nominal_error < 5)}.")
+    at2 = clean[np.isclose(clean.h_su_m, 2.0)]
+    lines.append(f"2. *f1/f_sim above 1 at 2 m*: ratio {at2.ratio.min():.3f} to {at2.ratio.max():.3f} over all "
+                 f"Table 4 values (paper: about 1.1) - {_verdict(bool((at2.ratio > 1).all()))}.")
+    high = clean[clean.h_su_m >= 4.0]
+    worst = high.loc[(high.ratio - 1).abs().idxmax()]
+    within = int(((high.ratio - 1).abs() < 0.05).sum())
+    lines.append(f"3. *Near 1 from 3-4 m up*: for h_su >= 4 m, {within}/{len(high)} configurations lie within 5 %, "
+                 f"median f1/f_sim {high.ratio.median():.3f}; worst {abs(worst.ratio - 1) * 100:.2f} % "
+                 f"({worst.parameter} = {worst.value:g} at {worst.h_su_m:g} m; local resonances excluded) - "
+                 f"{_verdict(within == len(high))}. The paper's ratio crosses 1 at 3-4 m and drifts to about 0.95 "
+                 f"at large heights; here it stays near 1 (no drift below 1 is reproduced).")
+    car = paper[paper.parameter == "m_car_body_kg"].groupby("h_su_m").ratio.agg(lambda r: r.max() - r.min())
+    lines.append(f"4. *Car body mass has no influence*: the spread of f1/f_sim over "
+                 f"{', '.join(f'{v:g}' for v in cfg.sensitivity.m_car_body_kg['values'])} kg is at most "
+                 f"{car.max():.2e} at any height - {_verdict(bool(car.max() < 1e-3))}.")
+    theta_spread = paper[paper.parameter == "m_car_body_kg"].groupby("h_su_m").theta_m.agg(lambda t: t.max() - t.min())
+    lines.append(f"   Theta does not depend on it either (spread {theta_spread.max():.1e} m): Eq 7 has no car body term.")
+    res = paper[paper.flag == "local_resonance"]
+    listing = "; ".join(f"{r.parameter} = {r.value:g} at {r.h_su_m:g} m (sprung-vehicle energy share "
+                        f"{r.sprung_energy_share:.2f}, f_sim {r.fsim_hz:.1f} Hz, ratio {r.ratio:.3f})"
+                        for r in res.itertuples()) or "none"
+    stiff = paper[(paper.parameter == "k_s1_npm") & np.isclose(paper.h_su_m, 6.0)].nlargest(2, "value")
+    lines.append(f"5. *Local resonance where a vehicle mode meets the subgrade mode* (paper: the two stiffest "
+                 f"primary suspensions at 6 m, Fig 5b): flag rule: more than "
+                 f"{modal.LOCAL_RESONANCE_SPRUNG_SHARE:.0%} of the subgrade mode's kinetic energy in car body and "
+                 f"bogies. The paper's two points are flagged: {_verdict(bool((stiff.flag == 'local_resonance').all()))}. "
+                 f"All {len(res)} flagged: {listing}. The others lie where f_sim falls near a bogie bounce or "
+                 f"pitch mode of this coach, whose inertias are not in the paper (README, vehicle data).")
+    rho = paper[paper.parameter == "rho_su_kgm3"]
+    light = rho.loc[rho.m_su_kg.idxmin()]
+    lines.append(f"6. *Light subgrade at small heights*: the smallest subgrade mass is {light.m_su_kg:.1f} kg "
+                 f"(rho_su {light.value:g} kg/m3, h_su {light.h_su_m:g} m; paper 90.7 kg), with f1/f_sim "
+                 f"{light.ratio:.3f}.")
+    lines += ["", "## Beyond the paper: calibrated element diameters", "",
+              "`chain`: theta such that a 4-DoF chain (axle on the primary suspension, contact, sleeper, ballast, "
+              "subgrade) has its in-phase mode at f1. `mbs`: theta such that the full standstill MBS has its subgrade "
+              "mode at f1 (bisection on theta over the assembled MBS matrices; f_sim below is exudyn's).", "",
+              "| method | configurations | mode identified | no geometry | median error % | max error % | within 0.5 % |",
+              "|---|---|---|---|---|---|---|"]
+    for method in DIAMETER_METHODS:
+        group = table[table.diameter_method == method]
+        if group.empty:
+            continue
+        ok = group[group.flag == ""]
+        err = (ok.ratio - 1).abs() * 100
+        lines.append(f"| {method} | {len(group)} | {len(ok)} | {int((group.flag == 'no_geometry').sum())} | "
+                     f"{err.median():.3f} | {err.max():.3f} | {int((err < 0.5).sum())}/{len(ok)} |")
+    nogeo = table[(table.diameter_method == "mbs") & (table.flag == "no_geometry")]
+    if len(nogeo):
+        lines += ["", f"No calibrated geometry exists for {len(nogeo)} configurations (e.g. "
+                  f"{nogeo.iloc[0].parameter} = {nogeo.iloc[0].value:g} at {nogeo.iloc[0].h_su_m:g} m, f1 = "
+                  f"{nogeo.iloc[0].f1_hz:.1f} Hz): even a vanishing subgrade mass leaves the MBS mode below f1, "
+                  "because axle and sleeper on their springs cap it. There the paper's Eq 7 gives a geometry, but "
+                  "its mode misses f1 by the error shown in finding 2."]
+    lines += ["", "Figures: " + ", ".join(f"`{p}`" for p in sorted(x.name for x in out.glob("*.png"))), ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def run(cfg: DictConfig, progress: bool = True) -> Path:
+    """Compute, plot, report; the output folder is replaced only when all is written."""
+    out = Path(hydra.utils.to_absolute_path(cfg.output_dir)) if hydra.core.hydra_config.HydraConfig.initialized() \
+        else Path(cfg.output_dir)
+    table = sensitivity_table(cfg, progress=progress)
+    with atomic_dir(out) as staging:
+        table.to_parquet(staging / "sensitivity.parquet", index=False)
+        write_figures(table, staging)
+        report = write_report(table, cfg, staging)
+        (staging / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+    log.info("wrote %s\n%s", out, (out / report.name).read_text())
+    return out
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="validate")
+def main(cfg: DictConfig) -> None:
+    run(cfg)
+
+
+if __name__ == "__main__":
+    main()

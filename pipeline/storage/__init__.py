@@ -1,0 +1,1 @@
+"""The dataset on disk: Parquet schema with units, writers, readers, meta/info.json, atomic writes."""

@@ -1,0 +1,42 @@
+"""The same command and seed give the same data: a value fingerprint of ``dataset=tiny``.
+
+The literal fingerprints below were taken on commit 3aa936a (before the sub-package
+refactor) with ``python -m pipeline.generate dataset=tiny``. A change that is meant to
+change the data (new physics, new columns) updates them in the same commit and says why.
+"""
+
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+from hydra import compose, initialize_config_dir
+
+from fingerprint import dataset_fingerprint
+from pipeline.config.paths import CONF_DIR
+from pipeline.generation.app import generate
+
+TINY_FINGERPRINT = {"runs": "cbb28e73703cf191", "signals": "2958c51a3360d0e6", "profiles": "8182bf8d89c9c92d"}
+
+
+def test_tiny_dataset_matches_the_reference_fingerprint(tmp_path: Path):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        cfg = compose(config_name="generate", overrides=["dataset=tiny", f"dataset.root={tmp_path}"])
+    root = generate(cfg, progress=False)
+    assert dataset_fingerprint(root) == TINY_FINGERPRINT
+
+
+def test_fingerprint_sees_a_one_sample_change(tmp_path: Path):
+    """The fingerprint is not blind: nudging one acceleration sample changes it."""
+    src = tmp_path / "src"
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        cfg = compose(config_name="generate", overrides=["dataset=tiny", f"dataset.root={src}", "sim.length_m=40",
+                                                         "dataset.n_runs=1"])
+    root = generate(cfg, progress=False)
+    before = dataset_fingerprint(root)
+    part = root / "signals" / "run_id=0" / "part-0.parquet"
+    table = pq.read_table(part)
+    acc = table.column("acc_ms2").to_numpy().copy()
+    acc[len(acc) // 2] += 1e-3
+    pq.write_table(table.set_column(table.schema.get_field_index("acc_ms2"), "acc_ms2", pa.array(acc)), part)
+    after = dataset_fingerprint(root)
+    assert after["signals"] != before["signals"] and after["runs"] == before["runs"]
