@@ -1,5 +1,8 @@
 # Drive-by dataset generator: python -m pipeline.generate  (make dataset)
 defaults:
+  - generate_schema            # typed schema (pipeline/generation/schema.py): unknown keys, wrong types refused
+  - paths: default
+  - hydra: default
   - vehicle: passenger_coach
   - infrastructure: nominal
   - modeling: eq7
@@ -21,12 +24,3 @@ sim:
   sleeper_stiffness_modulation: 0.1   # relative amplitude of the k_sl harmonic, period L_sl
   accelerometer_noise_ms2: 0.0 # std of white noise added to the measured acceleration
   profile_dx_m: 0.25           # grid of the support profile and of profiles/
-
-hydra:
-  run:
-    dir: outputs/generate/${now:%Y-%m-%d_%H-%M-%S}
-  sweep:
-    dir: multirun/generate/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}
-  job:
-    chdir: false

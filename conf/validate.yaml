@@ -1,10 +1,13 @@
 # The paper's sensitivity analysis (Table 4 x heights 2-6, 10 m), python -m pipeline.validate
 defaults:
+  - validate_schema          # typed schema (pipeline/analysis/schema.py)
+  - paths: default
+  - hydra: default
   - vehicle: passenger_coach
   - infrastructure: nominal
   - _self_
 
-output_dir: data/validation
+output_dir: ${paths.data_dir}/validation
 heights_m: [2.0, 3.0, 4.0, 5.0, 6.0, 10.0]
 # diameter methods compared in the report; eq7 is the paper's
 methods: [eq7, chain, mbs]
@@ -25,9 +28,3 @@ sensitivity:
   m_car_body_kg:
     key: vehicle.car_body_mass_kg
     values: [33000.0, 38000.0, 43000.0, 48000.0, 53000.0]
-
-hydra:
-  run:
-    dir: outputs/validate/${now:%Y-%m-%d_%H-%M-%S}
-  job:
-    chdir: false

@@ -12,7 +12,7 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline.storage import dataset as D
+from pipeline import storage as D
 
 N_AXLES = 4
 
@@ -273,7 +273,7 @@ def _no_final_partial(root, run_id):
 def test_crash_mid_signal_write(tmp_path, monkeypatch):
     r = tmp_path / "ds"
     D.write_run(r, 0, make_signals(0), make_profile(0))
-    real = D._write_parquet
+    real = D.writer._write_parquet
 
     def crashing(path, table):
         if "signals" in str(path):
@@ -282,7 +282,7 @@ def test_crash_mid_signal_write(tmp_path, monkeypatch):
             raise KeyboardInterrupt("killed mid-write")
         real(path, table)
 
-    monkeypatch.setattr(D, "_write_parquet", crashing)
+    monkeypatch.setattr(D.writer, "_write_parquet", crashing)
     with pytest.raises(KeyboardInterrupt):
         D.write_run(r, 5, make_signals(5), make_profile(5))
     monkeypatch.undo()
@@ -304,7 +304,7 @@ def test_crash_when_rewriting_complete_run(tmp_path, monkeypatch):
     def crashing(path, table):
         raise OSError("disk full")
 
-    monkeypatch.setattr(D, "_write_parquet", crashing)
+    monkeypatch.setattr(D.writer, "_write_parquet", crashing)
     with pytest.raises(OSError):
         D.write_run(r, 2, make_signals(2), make_profile(2))
     monkeypatch.undo()
@@ -322,7 +322,7 @@ def test_stale_temp_files_ignored_and_cleaned(tmp_path):
     stale = d / ".part-0.parquet.123.abc.tmp"
     stale.write_bytes(b"PAR1partial")
     (r / "profiles" / "run_id=3").mkdir(parents=True)
-    D._write_parquet(r / "profiles" / "run_id=3" / "part-0.parquet", pa.table({"x_m": [0.0]}))
+    D.writer._write_parquet(r / "profiles" / "run_id=3" / "part-0.parquet", pa.table({"x_m": [0.0]}))
     assert D.completed_run_ids(r) == {1}
     assert len(pd.read_parquet(r / "signals")) == 50 * N_AXLES
     assert D.clean_temp_files(r) == []  # too young
@@ -440,7 +440,7 @@ def test_runs_table_crash_keeps_previous(tmp_path, monkeypatch):
         path.write_bytes(b"partial")
         raise OSError("killed")
 
-    monkeypatch.setattr(D, "_write_parquet", crashing)
+    monkeypatch.setattr(D.writer, "_write_parquet", crashing)
     with pytest.raises(OSError):
         D.write_runs_table(tmp_path, [{"run_id": 1, "seed": 2, "status": "ok"}])
     assert (tmp_path / "runs.parquet").read_bytes() == before

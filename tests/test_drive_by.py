@@ -1,4 +1,4 @@
-"""Time integration accuracy and the drive-by physics (DESIGN.md sections 3-4)."""
+"""Time integration accuracy and the drive-by physics (docs/model.md sections 2 and 5)."""
 
 import numpy as np
 import pytest
@@ -6,12 +6,16 @@ from scipy.optimize import curve_fit
 from scipy.signal import welch
 
 from pipeline.physics import linear_model
+from pipeline.physics.topology import DOF_NAMES
 
 from pipeline.physics import modal
 from pipeline.simulation.drive_by import ContactLossError, DriveBySettings, choose_step, period_error, simulate_drive_by
 from pipeline.physics.elements import element_geometry, track_set
 from pipeline.track.irregularity import IrregularitySpec, synthesize
 from pipeline.simulation.model import CoachTrackModel
+from pipeline.simulation.solver import simulate
+from pipeline.config.typed import build
+from pipeline.track.profile_spec import ProfileSpec
 from pipeline.track.profiles import sample_profile
 from pipeline.track.ground_truth import build_track
 
@@ -31,8 +35,8 @@ def free_decay_frequency(vehicle, ts, step_s):
     mode = modal.identify_subgrade_mode(freqs[None], shapes[None], np.diagonal(system.mass, axis1=1, axis2=2))
     f_modal = mode.frequency_hz[0]
     shape = shapes[:, mode.index[0]] / np.abs(shapes[:, mode.index[0]]).max() * 1e-3
-    result = CoachTrackModel(vehicle, ts).simulate(
-        1.0, step_s, 1e-3, initial_displacement_m=dict(zip(linear_model.DOF_NAMES, shape)))
+    result = simulate(CoachTrackModel(vehicle, ts), 1.0, step_s, 1e-3,
+                      initial_displacement_m=dict(zip(DOF_NAMES, shape)))
     z = result.subgrade_displacement_m[:, 0]
 
     def ring(t, a, f, phase, offset):
@@ -65,7 +69,7 @@ def test_period_error_formula_matches_free_decay(vehicle, infrastructure):
 def test_static_start_matches_wheel_load(vehicle, infrastructure):
     # gravity on: at rest each contact carries a quarter of the coach weight
     ts = track_set(element_geometry(infrastructure, vehicle, "eq7")["sets"])
-    result = CoachTrackModel(vehicle, ts).simulate(0.05, STEP_S, 1e-3)
+    result = simulate(CoachTrackModel(vehicle, ts), 0.05, STEP_S, 1e-3)
     weight = 9.81 * (vehicle.car_body_mass_kg / 4 + vehicle.bogie_mass_kg / 2 + vehicle.axle_mass_kg)
     np.testing.assert_allclose(result.contact_force_n, weight, rtol=1e-4)
 
@@ -74,14 +78,15 @@ def homogeneous_track(infrastructure, vehicle, e_su_pa, length_m, nuisance=False
     cfg = {"kind": "homogeneous",
            "soil": {"measure": "e_su_pa", "e_su_pa": e_su_pa, "h_su_m": 3.0, "rho_su_kgm3": 2000.0},
            "f1_band_hz": None, "f1_limits_hz": None}
-    profile = sample_profile(cfg, length_m, 0.25, np.random.default_rng(0), infrastructure.poisson_ratio)
+    spec = build(ProfileSpec, cfg, "profile")
+    profile = sample_profile(spec, length_m, 0.25, np.random.default_rng(0), infrastructure.poisson_ratio)
     return build_track(profile, infrastructure, vehicle)
 
 
 def drive(vehicle, infrastructure, track, length_m, speed_ms=80 / 3.6, seed=3, **settings):
-    spec = IrregularitySpec.from_config({"spectrum": "german_low", "fra_class": None, "wavelength_min_m": 0.2,
-                                         "wavelength_max_m": 100.0, "dx_m": 0.025,
-                                         "roughness": settings.pop("roughness", {"enabled": True})})
+    spec = build(IrregularitySpec, {"spectrum": "german_low", "fra_class": None, "wavelength_min_m": 0.2,
+                                    "wavelength_max_m": 100.0, "dx_m": 0.025,
+                                    "roughness": settings.pop("roughness", {"enabled": True})}, "irregularity")
     rng = np.random.default_rng(seed)
     x, z = synthesize(spec, length_m + 100.0, None, rng)
     s = DriveBySettings(speed_ms=speed_ms, length_m=length_m, **settings)

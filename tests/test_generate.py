@@ -11,11 +11,12 @@ import pyarrow.dataset as pads
 import pytest
 from hydra import compose, initialize_config_dir
 
-from pipeline.storage import dataset
+from pipeline import storage as dataset
 
 from pipeline.generation import app as generate
 from pipeline.physics.elements import mbs_subgrade_frequency
 from pipeline.physics.modeling import solve_modeling_solution
+from pipeline.config.typed import build
 from pipeline.physics.parameters import Infrastructure, Vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,11 +66,11 @@ def test_readable_by_pandas_pyarrow_and_load(tiny):
 
 def test_labels_agree_with_modeling_solution_on_profile_columns(tiny):
     info = dataset.read_info(tiny)
-    infra = Infrastructure.from_config(info["config"]["infrastructure"])
+    infra = build(Infrastructure, info["config"]["infrastructure"], "infrastructure")
     runs = dataset.load_runs(tiny)
     profiles = dataset.load_profiles(tiny)
     for run_id, prof in profiles.groupby("run_id"):
-        vehicle = Vehicle.from_config(info["config"]["vehicle"]).with_(
+        vehicle = build(Vehicle, info["config"]["vehicle"], "vehicle").with_(
             car_body_mass_kg=float(runs.set_index("run_id").car_body_mass_kg[run_id]))
         ms = solve_modeling_solution(
             subgrade_height_m=prof.h_su_m.to_numpy(float), subgrade_density_kgm3=prof.rho_su_kgm3.to_numpy(float),

@@ -18,6 +18,7 @@ import pytest
 from omegaconf import OmegaConf
 from scipy import integrate, signal
 
+from pipeline.config.typed import build
 from pipeline.track import irregularity as irr
 
 OFF = {"enabled": False}
@@ -25,7 +26,7 @@ CONF = Path(__file__).resolve().parents[1] / "conf" / "irregularity"
 
 
 def spec(**kw) -> irr.IrregularitySpec:
-    return irr.IrregularitySpec.from_config(kw)
+    return build(irr.IrregularitySpec, kw, "irregularity")
 
 
 # --- analytic references (independent of the module) ------------------------------------
@@ -165,7 +166,7 @@ def test_grid_zero_mean_and_dtype():
 
 
 def test_none_gives_zero_profile():
-    s = irr.IrregularitySpec.from_config(OmegaConf.load(CONF / "none.yaml"))
+    s = build(irr.IrregularitySpec, OmegaConf.load(CONF / "none.yaml"))
     x, z = irr.synthesize(s, 10.0, 0.05, np.random.default_rng(0))
     assert not s.active and irr.target_rms(s) == 0.0 and np.all(z == 0.0) and x.size == 201
 
@@ -205,12 +206,12 @@ def test_yaml_configs_load():
     names = {f.name for f in files}
     assert {"german_low.yaml", "german_high.yaml", "fra.yaml", "none.yaml"} <= names
     for f in files:
-        s = irr.IrregularitySpec.from_config(OmegaConf.load(f))
+        s = build(irr.IrregularitySpec, OmegaConf.load(f))
         assert s.dx_m <= s.wavelength_min_m / 4
 
 
 def test_defaults():
-    s = irr.IrregularitySpec.from_config({})
+    s = build(irr.IrregularitySpec, {})
     assert (s.spectrum, s.wavelength_min_m, s.wavelength_max_m) == ("german_low", 0.2, 150.0)
     assert s.roughness.enabled and s.roughness.model == "iso3095"
 
@@ -228,7 +229,7 @@ def test_defaults():
         (dict(wavelength_min_m=200.0), "wavelength_min_m"),
         (dict(wavelength_min_m=-0.2), "wavelength_min_m"),
         (dict(wavelength_max_m=0.0), "wavelength_max_m"),
-        (dict(wavelength_max_m="150"), "wavelength_max_m"),
+        (dict(wavelength_max_m="long"), "wavelength_max_m"),
         (dict(wavelength_max_m=float("inf")), "wavelength_max_m"),
         (dict(dx_m=0.0), "dx_m"),
         (dict(dx_m=0.06), "dx_m"),  # > 0.2 m / 4
@@ -239,7 +240,7 @@ def test_defaults():
 )
 def test_bad_config_raises_naming_key(cfg, key):
     with pytest.raises(ValueError, match=key) as info:
-        irr.IrregularitySpec.from_config(cfg)
+        build(irr.IrregularitySpec, cfg, "irregularity")
     top, _, sub = key.partition(".")
     given = cfg.get(top, {}) if not sub else cfg[top].get(sub)
     if top in cfg and not isinstance(given, dict):  # the given value is named too
@@ -262,5 +263,5 @@ def test_bad_synthesis_arguments():
     [(dict(roughness={"level_db": 3.0}), "level_db"), (dict(wavelength_min=0.2), "wavelength_min")],
 )
 def test_unknown_keys_rejected(cfg, key):
-    with pytest.raises(ValueError, match=f"unknown key.*{key}.*allowed keys"):
-        irr.IrregularitySpec.from_config(cfg)
+    with pytest.raises(ValueError, match=f"{key} = .* is not allowed: unknown key; allowed keys"):
+        build(irr.IrregularitySpec, cfg, "irregularity")

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from pipeline.physics import linear_model
+from pipeline.physics.topology import DOF_NAMES, N_DOF
 
 from pipeline.physics import modal
 from pipeline.physics.elements import element_geometry, layer_sets, mbs_subgrade_frequency, track_set
@@ -19,7 +20,7 @@ def test_exudyn_eigenfrequencies_match_independent_assembly(vehicle, infrastruct
     ts = nominal_set(infrastructure, vehicle)
     freqs, _ = CoachTrackModel(vehicle, ts).undamped_modes()
     reference, _ = linear_model.undamped_modes(linear_model.assemble(vehicle, ts))
-    assert freqs.shape == (linear_model.N_DOF,)
+    assert freqs.shape == (N_DOF,)
     np.testing.assert_allclose(freqs, reference[0], rtol=1e-3)  # the issue asks 0.1%
 
 
@@ -34,7 +35,7 @@ def test_exudyn_matches_independent_assembly_with_four_different_sets(vehicle, i
     np.testing.assert_allclose(freqs, reference[0], rtol=1e-3)
     # mode shapes agree too (up to sign), checked by MAC on non-degenerate modes
     m_diag = np.diagonal(linear_model.assemble(vehicle, per_set).mass, axis1=1, axis2=2)[0]
-    for j in range(linear_model.N_DOF):
+    for j in range(N_DOF):
         a, b = shapes[:, j], ref_shapes[0, :, j]
         mac = (a @ (m_diag * b)) ** 2 / ((a @ (m_diag * a)) * (b @ (m_diag * b)))
         assert mac > 0.999, f"mode {j} ({freqs[j]:.2f} Hz) differs, MAC {mac:.4f}"
@@ -72,7 +73,7 @@ def test_subgrade_mode_found_by_shape_not_index(vehicle, infrastructure):
     assert shuffled.frequency_hz[0] == found.frequency_hz[0]
     # the mode: every axle and layer body in phase, most energy in the infrastructure
     shape = shapes[:, found.index[0]]
-    names = linear_model.DOF_NAMES
+    names = DOF_NAMES
     infra = np.array([shape[names.index(n)] for n in names if n.startswith(("axle", "sleeper", "ballast", "subgrade"))])
     assert np.all(infra * np.sign(infra[0]) > 0)
     assert found.mac[0] > 0.95 and found.flag[0] == ""

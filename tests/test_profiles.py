@@ -9,18 +9,24 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+import pipeline.generation.schema  # noqa: F401  registers the generator's config schema
+
 from pipeline.physics.modeling import p_wave_velocity
-from pipeline.track.profiles import (
-    SupportProfile,
-    gaussian_field,
-    sample_profile,
-    validate_profile_config,
-)
+from pipeline.config.typed import build
+from pipeline.track.profile_spec import ProfileSpec
+from pipeline.track.profiles import SupportProfile, gaussian_field, sample_profile
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf" / "profile"
 YAMLS = sorted(CONF_DIR.glob("*.yaml"))
+
+
+def profile_option(path: Path):
+    """The ``profile`` node of the generator config with ``profile=<option>`` (defaults applied)."""
+    with initialize_config_dir(config_dir=str(CONF_DIR.parent), version_base="1.3"):
+        return compose(config_name="generate", overrides=[f"profile={path.stem}"]).profile
 NU = 0.3
 
 SOIL = {
@@ -36,6 +42,18 @@ def base_cfg(kind="homogeneous", **blocks):
            "f1_limits_hz": None}
     cfg.update(copy.deepcopy(blocks))
     return cfg
+
+
+def check_profile(cfg, length_m=None, poisson_ratio=NU) -> ProfileSpec:
+    """The typed profile spec; with ``length_m`` the checks that need the track too."""
+    spec = build(ProfileSpec, cfg, "profile")
+    if length_m is not None:
+        spec.check_track(length_m, poisson_ratio)
+    return spec
+
+
+def draw_profile(cfg, length_m, dx_m, generator, poisson_ratio=NU) -> SupportProfile:
+    return sample_profile(build(ProfileSpec, cfg, "profile"), length_m, dx_m, generator, poisson_ratio)
 
 
 def rng(seed=0):
@@ -68,10 +86,10 @@ def test_every_kind_has_a_config():
 
 @pytest.mark.parametrize("path", YAMLS, ids=lambda p: p.stem)
 def test_yaml_configs_sample(path):
-    cfg = OmegaConf.load(path)
-    validate_profile_config(cfg, length_m=1000.0)
+    cfg = profile_option(path)
+    check_profile(cfg, length_m=1000.0)
     for seed in range(3):
-        p = sample_profile(cfg, 1000.0, 0.25, rng(seed), poisson_ratio=NU)
+        p = draw_profile(cfg, 1000.0, 0.25, rng(seed), poisson_ratio=NU)
         assert_valid(p, 1000.0, 0.25)
         f1 = p.f1_hz()
         assert np.allclose(f1, f1_of(p))
@@ -89,10 +107,10 @@ def test_yaml_configs_sample(path):
 
 @pytest.mark.parametrize("path", YAMLS, ids=lambda p: p.stem)
 def test_yaml_same_seed_identical(path):
-    cfg = OmegaConf.load(path)
-    a = sample_profile(cfg, 600.0, 0.5, rng(7))
-    b = sample_profile(cfg, 600.0, 0.5, rng(7))
-    c = sample_profile(cfg, 600.0, 0.5, rng(8))
+    cfg = profile_option(path)
+    a = draw_profile(cfg, 600.0, 0.5, rng(7))
+    b = draw_profile(cfg, 600.0, 0.5, rng(7))
+    c = draw_profile(cfg, 600.0, 0.5, rng(8))
     for name in ("x_m", "e_su_pa", "h_su_m", "rho_su_kgm3", "k_ba_factor", "k_sl_factor"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert a.scalars.keys() == b.scalars.keys()
@@ -102,8 +120,8 @@ def test_yaml_same_seed_identical(path):
 
 
 def test_default_soil_band_keeps_f1_sane():
-    cfg = OmegaConf.load(CONF_DIR / "homogeneous.yaml")
-    f1 = [sample_profile(cfg, 50.0, 0.5, rng(s)).scalars["base_f1_hz"] for s in range(200)]
+    cfg = profile_option(CONF_DIR / "homogeneous.yaml")
+    f1 = [draw_profile(cfg, 50.0, 0.5, rng(s)).scalars["base_f1_hz"] for s in range(200)]
     assert min(f1) >= cfg.f1_band_hz.min and max(f1) <= cfg.f1_band_hz.max
     assert 12.0 <= min(f1) and max(f1) <= 70.0
 
@@ -113,7 +131,7 @@ def test_default_soil_band_keeps_f1_sane():
 def test_homogeneous_constant_and_in_range():
     cfg = base_cfg()
     for seed in range(20):
-        p = sample_profile(cfg, 300.0, 0.5, rng(seed))
+        p = draw_profile(cfg, 300.0, 0.5, rng(seed))
         assert_valid(p, 300.0, 0.5)
         for name, key in (("e_su_pa", "e_su_pa"), ("h_su_m", "h_su_m"), ("rho_su_kgm3", "rho_su_kgm3")):
             arr = getattr(p, name)
@@ -128,7 +146,7 @@ def test_soil_given_as_p_wave_velocity():
     cfg["soil"]["measure"] = "c_p_ms"
     cfg["soil"]["c_p_ms"] = {"min": 300.0, "max": 420.0}
     for seed in range(10):
-        p = sample_profile(cfg, 100.0, 0.5, rng(seed), poisson_ratio=0.35)
+        p = draw_profile(cfg, 100.0, 0.5, rng(seed), poisson_ratio=0.35)
         c_p = p.c_p_ms()
         assert np.allclose(c_p, c_p[0]) and 300.0 <= c_p[0] <= 420.0
         assert c_p[0] == pytest.approx(p.scalars["base_c_p_ms"], rel=1e-12)
@@ -139,12 +157,12 @@ def test_loguniform_and_fixed_values():
     cfg = base_cfg()
     cfg["soil"]["e_su_pa"] = {"min": 1e8, "max": 2e8, "dist": "loguniform"}
     cfg["soil"]["h_su_m"] = 3.0
-    p = sample_profile(cfg, 10.0, 0.5, rng(1))
+    p = draw_profile(cfg, 10.0, 0.5, rng(1))
     assert np.all(p.h_su_m == 3.0) and 1e8 <= p.e_su_pa[0] <= 2e8
 
 
 def test_at_interpolates():
-    p = sample_profile(base_cfg("soft_spots", soft_spots={"count": 1, "length_m": 10.0, "depth": 0.5}),
+    p = draw_profile(base_cfg("soft_spots", soft_spots={"count": 1, "length_m": 10.0, "depth": 0.5}),
                        100.0, 0.5, rng(3))
     q = p.at([0.0, 10.25, 100.0])
     assert q["e_su_pa"][1] == pytest.approx(0.5 * (p.e_su_pa[20] + p.e_su_pa[21]))
@@ -160,7 +178,7 @@ def test_piecewise_smooth_transitions():
                                            "transition_length_m": {"min": t_min, "max": 30.0}})
     cfg["soil"]["e_su_pa"] = {"min": 6e7, "max": 3e8}
     for seed in range(10):
-        p = sample_profile(cfg, 600.0, dx, rng(seed))
+        p = draw_profile(cfg, 600.0, dx, rng(seed))
         assert_valid(p, 600.0, dx)
         n = int(p.scalars["n_sections"])
         assert 3 <= n <= 5
@@ -184,7 +202,7 @@ def test_soft_spot_reduces_e_by_depth():
     cfg = base_cfg("soft_spots", soft_spots={"count": 1, "length_m": {"min": 3.0, "max": 30.0},
                                              "depth": {"min": 0.1, "max": 0.9}})
     for seed in range(10):
-        p = sample_profile(cfg, 200.0, dx, rng(seed))
+        p = draw_profile(cfg, 200.0, dx, rng(seed))
         s = p.scalars
         e0, d, c, L = s["base_e_su_pa"], s["soft_spot_1_depth"], s["soft_spot_1_x_m"], s["soft_spot_1_length_m"]
         assert s["n_soft_spots"] == 1.0 and s["soft_spot_depth"] == d
@@ -199,7 +217,7 @@ def test_soft_spot_reduces_e_by_depth():
 def test_soft_spot_plateau_is_flat_at_full_depth():
     cfg = base_cfg("soft_spots", soft_spots={"count": 1, "length_m": 20.0, "depth": 0.4,
                                              "plateau_fraction": 0.5})
-    p = sample_profile(cfg, 100.0, 0.25, rng(2))
+    p = draw_profile(cfg, 100.0, 0.25, rng(2))
     ratio = p.e_su_pa / p.scalars["base_e_su_pa"]
     assert np.sum(np.isclose(ratio, 0.6)) >= 10.0 / 0.25 - 1
 
@@ -207,7 +225,7 @@ def test_soft_spot_plateau_is_flat_at_full_depth():
 def test_f1_limits_clip_deep_soft_spots():
     cfg = base_cfg("soft_spots", soft_spots={"count": 3, "length_m": 20.0, "depth": 0.95})
     cfg["f1_limits_hz"] = {"min": 12.0, "max": 70.0}
-    p = sample_profile(cfg, 300.0, 0.5, rng(4))
+    p = draw_profile(cfg, 300.0, 0.5, rng(4))
     assert f1_of(p).min() == pytest.approx(12.0)
     assert p.scalars["f1_clipped_fraction"] > 0.0
 
@@ -230,7 +248,7 @@ def test_random_field_statistics(covariance):
     cov, ell, dx, length = 0.25, 8.0, 0.25, 20000.0
     cfg = base_cfg("random_field", random_field={"cov": cov, "correlation_length_m": ell,
                                                  "covariance": covariance})
-    p = sample_profile(cfg, length, dx, rng(11))
+    p = draw_profile(cfg, length, dx, rng(11))
     e0 = p.scalars["base_e_su_pa"]
     sigma = math.sqrt(math.log1p(cov**2))
     log_f = np.log(p.e_su_pa / e0)
@@ -247,18 +265,18 @@ def test_random_field_statistics(covariance):
 def test_random_field_median_preserving_and_zero_cov():
     cfg = base_cfg("random_field", random_field={"cov": 0.2, "correlation_length_m": 5.0,
                                                  "mean_preserving": False})
-    p = sample_profile(cfg, 20000.0, 0.5, rng(5))
+    p = draw_profile(cfg, 20000.0, 0.5, rng(5))
     assert np.log(p.e_su_pa / p.scalars["base_e_su_pa"]).mean() == pytest.approx(0.0, abs=0.02)
     cfg["random_field"]["cov"] = 0.0
-    p = sample_profile(cfg, 100.0, 0.5, rng(5))
+    p = draw_profile(cfg, 100.0, 0.5, rng(5))
     assert np.allclose(p.e_su_pa, p.scalars["base_e_su_pa"])
 
 
 def test_random_field_fast_on_long_tracks():
     cfg = base_cfg("random_field", random_field={"cov": 0.2, "correlation_length_m": 20.0})
-    sample_profile(cfg, 100.0, 0.1, rng(0))  # warm up
+    draw_profile(cfg, 100.0, 0.1, rng(0))  # warm up
     t0 = time.perf_counter()
-    p = sample_profile(cfg, 10000.0, 0.1, rng(0))
+    p = draw_profile(cfg, 10000.0, 0.1, rng(0))
     assert time.perf_counter() - t0 < 1.0
     assert p.x_m.size == 100001
 
@@ -277,7 +295,7 @@ def test_transition_structure_and_monotone_ramps(stiff):
           "approach_length_m": {"min": 5.0, "max": 25.0}, **stiff}
     cfg = base_cfg("transition", structure=st)
     for seed in range(8):
-        p = sample_profile(cfg, 300.0, dx, rng(seed))
+        p = draw_profile(cfg, 300.0, dx, rng(seed))
         s = p.scalars
         x0, x1 = s["structure_start_m"], s["structure_start_m"] + s["structure_length_m"]
         la, e_st, e0 = s["structure_approach_length_m"], s["structure_e_su_pa"], s["base_e_su_pa"]
@@ -301,7 +319,7 @@ def test_transition_structure_and_monotone_ramps(stiff):
 def test_transition_structure_height_and_density():
     st = {"type": "culvert", "length_m": 4.0, "approach_length_m": 10.0, "e_factor": 5.0,
           "h_su_m": 1.0, "rho_su_kgm3": 2400.0}
-    p = sample_profile(base_cfg("transition", structure=st), 100.0, 0.5, rng(1))
+    p = draw_profile(base_cfg("transition", structure=st), 100.0, 0.5, rng(1))
     s = p.scalars
     on = (p.x_m >= s["structure_start_m"]) & (p.x_m <= s["structure_start_m"] + 4.0)
     assert np.all(p.h_su_m[on] == 1.0) and np.all(p.rho_su_kgm3[on] == 2400.0)
@@ -326,7 +344,7 @@ def test_nuisance_factors_one_away_from_defects():
                              "taper_m": 0.2},
     }
     for seed in range(10):
-        p = sample_profile(base_cfg(nuisance=nuisance), 200.0, dx, rng(seed))
+        p = draw_profile(base_cfg(nuisance=nuisance), 200.0, dx, rng(seed))
         s = p.scalars
         runs = _runs(p.k_ba_factor != 1.0)
         assert len(runs) == 1 and (runs[0][1] - runs[0][0]) * dx <= 12.0 + dx
@@ -338,14 +356,14 @@ def test_nuisance_factors_one_away_from_defects():
         assert p.k_sl_factor.min() == pytest.approx(s["hanging_k_sl_factor_min"])
         assert 0.2 <= p.k_sl_factor.min() <= 0.5 and np.all(p.k_sl_factor <= 1.0)
         # the nuisance does not change the soil draws (independent streams)
-        q = sample_profile(base_cfg(), 200.0, dx, rng(seed))
+        q = draw_profile(base_cfg(), 200.0, dx, rng(seed))
         np.testing.assert_array_equal(p.e_su_pa, q.e_su_pa)
 
 
 def test_nuisance_zero_count():
     nuisance = {"fouled_ballast": {"count": 0, "length_m": 5.0, "k_ba_factor": 1.5},
                 "hanging_sleepers": {"count": 0, "n_sleepers": 2, "k_sl_factor": 0.3}}
-    p = sample_profile(base_cfg(nuisance=nuisance), 50.0, 0.5, rng(0))
+    p = draw_profile(base_cfg(nuisance=nuisance), 50.0, 0.5, rng(0))
     assert np.all(p.k_ba_factor == 1.0) and np.all(p.k_sl_factor == 1.0)
     assert p.scalars["n_fouled_zones"] == 0.0 and p.scalars["n_hanging_groups"] == 0.0
 
@@ -377,8 +395,8 @@ def _cfg_all():
 
 
 def test_valid_mixed_config_passes():
-    validate_profile_config(_cfg_all(), length_m=300.0)
-    assert_valid(sample_profile(_cfg_all(), 300.0, 0.5, rng(0)), 300.0, 0.5)
+    check_profile(_cfg_all(), length_m=300.0)
+    assert_valid(draw_profile(_cfg_all(), 300.0, 0.5, rng(0)), 300.0, 0.5)
 
 
 BAD = [
@@ -387,7 +405,7 @@ BAD = [
     (_set("soil.measure", "g_pa"), "profile.soil.measure", "'g_pa'"),
     (_set("soil.e_su_pa", {"min": 3e8, "max": 1e8}), "profile.soil.e_su_pa.min", "300000000"),
     (_set("soil.h_su_m", {"min": -1.0, "max": 3.0}), "profile.soil.h_su_m.min", "-1.0"),
-    (_set("soil.rho_su_kgm3", 0.0), "profile.soil.rho_su_kgm3", "(0, inf]"),
+    (_set("soil.rho_su_kgm3", 0.0), "profile.soil.rho_su_kgm3", "a number > 0"),
     (_set("soil.e_su_pa", {"min": 1e8, "max": 2e8, "dist": "normal"}), "profile.soil.e_su_pa.dist", "normal"),
     (_set("soil.e_su_pa", {"min": 1e8}), "profile.soil.e_su_pa.max", "missing"),
     (_set("soil.e_su_pa", "soft"), "profile.soil.e_su_pa", "number"),
@@ -396,10 +414,10 @@ BAD = [
     (_set("random_field.cov", -0.1), "profile.random_field.cov", "-0.1"),
     (_set("random_field.correlation_length_m", 0.0), "profile.random_field.correlation_length_m", "0.0"),
     (_set("random_field.covariance", "matern"), "profile.random_field.covariance", "matern"),
-    (_set("soft_spots.depth", 1.0), "profile.soft_spots.depth", "(0, 1)"),
-    (_set("soft_spots.depth", {"min": 0.0, "max": 0.5}), "profile.soft_spots.depth.min", "(0, 1)"),
+    (_set("soft_spots.depth", 1.0), "profile.soft_spots.depth", "> 0 and < 1"),
+    (_set("soft_spots.depth", {"min": 0.0, "max": 0.5}), "profile.soft_spots.depth.min", "> 0 and < 1"),
     (_set("soft_spots.length_m", 500.0), "profile.soft_spots.length_m", "length_m = 300"),
-    (_set("soft_spots.count", {"min": 1.5, "max": 2}), "profile.soft_spots.count.min", "integer"),
+    (_set("soft_spots.count", {"min": 1.5, "max": 2}), "profile.soft_spots.count.min", "whole number"),
     (_set("piecewise.transition_length_m", {"min": 5.0, "max": 80.0}),
      "profile.piecewise.transition_length_m.max", "min_section_length_m"),
     (_set("piecewise.n_sections", {"min": 2, "max": 7}), "profile.piecewise.n_sections.max", "fit"),
@@ -416,29 +434,29 @@ BAD = [
 def test_bad_config_raises_naming_key(mutate, key, text):
     cfg = mutate(_cfg_all())
     with pytest.raises(ValueError) as err:
-        validate_profile_config(cfg, length_m=300.0)
+        check_profile(cfg, length_m=300.0)
     msg = str(err.value)
     assert key in msg and text in msg
-    # sample_profile validates first: the generator is left untouched
+    # the spec is refused before any draw: the generator is left untouched
     g = rng(0)
     state = copy.deepcopy(g.bit_generator.state)
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
-        sample_profile(OmegaConf.create(cfg), 300.0, 0.5, g)
+        draw_profile(OmegaConf.create(cfg), 300.0, 0.5, g)
     assert g.bit_generator.state == state
 
 
 def test_block_of_other_kind_rejected():
     cfg = base_cfg("homogeneous", soft_spots={"count": 1, "length_m": 10.0, "depth": 0.3})
     with pytest.raises(ValueError, match=r"profile\.soft_spots.*kind 'soft_spots' or 'mixed'"):
-        validate_profile_config(cfg)
+        check_profile(cfg)
     with pytest.raises(ValueError, match=r"profile\.structure.*missing"):
-        validate_profile_config(base_cfg("transition"))
+        check_profile(base_cfg("transition"))
 
 
 def test_bad_grid_and_poisson():
     with pytest.raises(ValueError, match="length_m"):
-        sample_profile(base_cfg(), -1.0, 0.5, rng(0))
+        draw_profile(base_cfg(), -1.0, 0.5, rng(0))
     with pytest.raises(ValueError, match="dx_m"):
-        sample_profile(base_cfg(), 10.0, 20.0, rng(0))
+        draw_profile(base_cfg(), 10.0, 20.0, rng(0))
     with pytest.raises(ValueError, match="poisson_ratio"):
-        sample_profile(base_cfg(), 10.0, 0.5, rng(0), poisson_ratio=0.5)
+        draw_profile(base_cfg(), 10.0, 0.5, rng(0), poisson_ratio=0.5)

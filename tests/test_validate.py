@@ -61,7 +61,7 @@ def test_calibrated_mbs_diameter_within_half_percent(result):
 
 
 @pytest.mark.parametrize("override, match", [
-    ("methods=[eq7,magic]", "diameter_method"),
+    ("methods=[eq7,magic]", r"methods\[1\] = 'magic'"),
     ("heights_m=[0.0,3.0]", "heights_m"),
     ("sensitivity.k_su_npm.values=[-1.0]", "subgrade_stiffness_npm"),
     ("infrastructure.poisson_ratio=0.7", "poisson_ratio"),

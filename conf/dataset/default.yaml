@@ -4,7 +4,7 @@ dataset:
   name: default
   n_runs: 300
   seed: 2026
-  root: data/datasets
+  root: ${paths.data_dir}/datasets
   overwrite: false
 sim:
   length_m: 1500.0

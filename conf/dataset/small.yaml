@@ -4,5 +4,5 @@ dataset:
   name: small
   n_runs: 8
   seed: 2026
-  root: data/datasets        # the dataset lands in <root>/<name>/
+  root: ${paths.data_dir}/datasets        # the dataset lands in <root>/<name>/
   overwrite: false           # true: delete an existing dataset of that name first

@@ -5,7 +5,7 @@ dataset:
   name: train_small
   n_runs: 128
   seed: 11
-  root: data/datasets
+  root: ${paths.data_dir}/datasets
   overwrite: false
 sim:
   length_m: 500.0

@@ -33,15 +33,15 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import __version__
-from pipeline.storage.atomic import atomic_write
-from pipeline.generation.app import check_config, generate
+from pipeline.config.paths import CONF_DIR
+from pipeline.generation.app import generate, load_config
+from pipeline.generation.run import simulate_run
+from pipeline.generation.schema import GenerateConfig
 from pipeline.simulation.drive_by import DriveBySettings, axle_schedule
 from pipeline.simulation.model import exudyn_version
-from pipeline.physics.parameters import Vehicle
-from pipeline.generation.run import simulate_run
+from pipeline.storage.atomic import atomic_write
 
 log = logging.getLogger(__name__)
-from pipeline.config.paths import CONF_DIR
 
 
 def generator_config(overrides: list[str]) -> DictConfig:
@@ -51,25 +51,24 @@ def generator_config(overrides: list[str]) -> DictConfig:
         return compose(config_name="generate", overrides=overrides)
 
 
-def _drive_by_in_worker(plain: dict, seed: int) -> dict:
+def _drive_by_in_worker(config: GenerateConfig, seed: int) -> dict:
     """One drive-by in this (fresh) process: wall time, steps, peak memory."""
     scalars: dict = {}
     with tempfile.TemporaryDirectory() as tmp:  # a worker writes its run, as in a dataset
         start = time.perf_counter()
-        simulate_run(plain, seed, scalars, root=tmp, run_id=0)
+        simulate_run(config, seed, scalars, root=tmp, run_id=0)
         wall = time.perf_counter() - start
-    vehicle = Vehicle.from_config(plain["vehicle"])
     settings = DriveBySettings(speed_ms=scalars["speed_ms"], length_m=scalars["length_m"],
-                               lead_in_m=plain["sim"]["lead_in_m"], step_s=scalars["step_s"])
-    steps = axle_schedule(vehicle, settings)[1] / scalars["step_s"]
+                               lead_in_m=config.sim.lead_in_m, step_s=scalars["step_s"])
+    steps = axle_schedule(config.vehicle, settings)[1] / scalars["step_s"]
     return {"wall_s": wall, "steps": steps, "step_s": scalars["step_s"],
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def drive_by(plain: dict, seed: int) -> dict:
+def drive_by(config: GenerateConfig, seed: int) -> dict:
     """Run ``_drive_by_in_worker`` in a fresh spawned process (clean memory high-water mark)."""
     with multiprocessing.get_context("spawn").Pool(1) as pool:
-        return pool.apply(_drive_by_in_worker, (plain, seed))
+        return pool.apply(_drive_by_in_worker, (config, seed))
 
 
 def dataset_wall_s(overrides: list[str], n_jobs: int) -> float:
@@ -83,17 +82,16 @@ def dataset_wall_s(overrides: list[str], n_jobs: int) -> float:
 def run_benchmark(cfg: DictConfig) -> dict:
     base = [f"sim.length_m={cfg.length_m}", f"sim.speed_kmh={cfg.speed_kmh}", "sim.speed_spread_kmh=0",
             "profile=mixed", "irregularity=german_low"]
-    plain = OmegaConf.to_container(generator_config(base), resolve=True)
-    check_config(plain)
+    config = load_config(generator_config(base))
     runs = []
     for i in range(cfg.repeats):
-        runs.append(drive_by(plain, cfg.seed))
+        runs.append(drive_by(config, cfg.seed))
         log.info("drive-by %d/%d: %.2f s", i + 1, cfg.repeats, runs[-1]["wall_s"])
     wall = statistics.median(r["wall_s"] for r in runs)
     km = cfg.length_m / 1000.0
     memory = {}
     for length in cfg.memory_lengths_m:
-        probe = OmegaConf.to_container(generator_config([*base[1:], f"sim.length_m={length}"]), resolve=True)
+        probe = load_config(generator_config([*base[1:], f"sim.length_m={length}"]))
         memory[str(length)] = drive_by(probe, cfg.seed)["peak_rss_mb"]
         log.info("peak memory at %g m: %.0f MB", length, memory[str(length)])
     pool_walls = {}
@@ -102,7 +100,7 @@ def run_benchmark(cfg: DictConfig) -> dict:
         log.info("dataset with n_jobs=%d: %.2f s", n_jobs, pool_walls[n_jobs])
     return {
         "benchmark": {"length_m": cfg.length_m, "speed_kmh": cfg.speed_kmh, "step_s": runs[0]["step_s"],
-                      "output_rate_hz": plain["sim"]["output_rate_hz"], "repeats": cfg.repeats},
+                      "output_rate_hz": config.sim.output_rate_hz, "repeats": cfg.repeats},
         "drive_by_wall_s": wall,
         "drive_by_wall_s_all": [r["wall_s"] for r in runs],
         "km_per_core_minute": km / (wall / 60.0),

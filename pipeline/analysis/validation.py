@@ -16,20 +16,19 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import hydra
 import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from pipeline.physics import linear_model
-
-from pipeline.physics import modal
-from pipeline.storage.atomic import atomic_dir
-from pipeline.physics.elements import DIAMETER_METHODS, check_method, element_geometry, track_set
+from pipeline.analysis.schema import ValidateConfig, with_value
+from pipeline.config.app import run_app
+from pipeline.config.typed import build
+from pipeline.physics import linear_model, modal
+from pipeline.physics.elements import DIAMETER_METHODS, element_geometry, track_set
+from pipeline.physics.parameters import Vehicle
 from pipeline.simulation.model import CoachTrackModel
-from pipeline.physics.parameters import Infrastructure, Vehicle
-from pipeline.config.paths import CONF_DIR
+from pipeline.storage.atomic import atomic_dir
 
 log = logging.getLogger(__name__)
 
@@ -46,41 +45,15 @@ def exudyn_subgrade_mode(vehicle: Vehicle, sets: dict) -> modal.SubgradeMode:
     return modal.identify_subgrade_mode(freqs[None], shapes[None], mass)
 
 
-def _with_value(vehicle: Vehicle, infra: Infrastructure, key: str, value: float):
-    group, name = key.split(".", 1)
-    if group == "vehicle" and name in Vehicle.__dataclass_fields__:
-        return vehicle.with_(**{name: float(value)}), infra
-    if group == "infrastructure" and name in Infrastructure.__dataclass_fields__:
-        return vehicle, infra.with_(**{name: float(value)})
-    raise ValueError(f"sensitivity key {key!r} is not a vehicle.* or infrastructure.* parameter")
-
-
-def check_config(cfg: DictConfig) -> None:
-    """Every error in the validation config, before any model is built."""
-    for method in cfg.methods:
-        check_method(method)
-    heights = np.asarray(cfg.heights_m, dtype=float)
-    if heights.size == 0 or np.any(~(heights > 0)):
-        raise ValueError(f"heights_m must be a non-empty list of positive heights ({list(heights)} given)")
-    vehicle = Vehicle.from_config(cfg.vehicle)
-    infra = Infrastructure.from_config(cfg.infrastructure)
-    for parameter, spec in cfg.sensitivity.items():
-        for value in spec["values"]:
-            v, i = _with_value(vehicle, infra, spec["key"], value)
-            Vehicle.from_config(v.__dict__)  # re-check the changed value
-            Infrastructure.from_config(i.__dict__)
-
-
 def sensitivity_table(cfg: DictConfig, progress: bool = True) -> pd.DataFrame:
     """Every Table 4 value x height x diameter method: MS geometry, exudyn f_sim, ratio."""
-    check_config(cfg)
-    vehicle0 = Vehicle.from_config(cfg.vehicle)
-    infra0 = Infrastructure.from_config(cfg.infrastructure)
+    config = build(ValidateConfig, cfg)
+    vehicle0, infra0 = config.vehicle, config.infrastructure
     heights = np.asarray(cfg.heights_m, dtype=float)
     cases = [(p, s["key"], float(v), m) for p, s in cfg.sensitivity.items() for v in s["values"] for m in cfg.methods]
     rows = []
     for parameter, key, value, method in tqdm(cases, desc="sensitivity", disable=not progress):
-        vehicle, infra = _with_value(vehicle0, infra0, key, value)
+        vehicle, infra = with_value(vehicle0, infra0, key, value)
         g = element_geometry(infra, vehicle, method, h_su_m=heights)
         for i, h in enumerate(heights):
             sets = {k: np.asarray(v)[i] for k, v in g["sets"].items()}
@@ -158,8 +131,8 @@ def write_report(table: pd.DataFrame, cfg: DictConfig, out: Path) -> Path:
     """report.md: each paper finding with the numbers this model gives."""
     paper = table[table.diameter_method == "eq7"]
     clean = paper[paper.flag == ""]
-    nominal_vehicle = Vehicle.from_config(cfg.vehicle)
-    nominal_infra = Infrastructure.from_config(cfg.infrastructure)
+    config = build(ValidateConfig, cfg)
+    nominal_vehicle, nominal_infra = config.vehicle, config.infrastructure
     nominal_values = {p: float(OmegaConf.select(cfg, s["key"])) for p, s in cfg.sensitivity.items()}
     nominal = paper[(paper.parameter == "k_su_npm") & np.isclose(paper.value, nominal_values["k_su_npm"])
                     & np.isclose(paper.h_su_m, NOMINAL_HEIGHT_M)].iloc[0]
@@ -235,8 +208,7 @@ def write_report(table: pd.DataFrame, cfg: DictConfig, out: Path) -> Path:
 
 def run(cfg: DictConfig, progress: bool = True) -> Path:
     """Compute, plot, report; the output folder is replaced only when all is written."""
-    out = Path(hydra.utils.to_absolute_path(cfg.output_dir)) if hydra.core.hydra_config.HydraConfig.initialized() \
-        else Path(cfg.output_dir)
+    out = Path(cfg.output_dir)
     table = sensitivity_table(cfg, progress=progress)
     with atomic_dir(out) as staging:
         table.to_parquet(staging / "sensitivity.parquet", index=False)
@@ -247,9 +219,9 @@ def run(cfg: DictConfig, progress: bool = True) -> Path:
     return out
 
 
-@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="validate")
-def main(cfg: DictConfig) -> None:
-    run(cfg)
+def main() -> None:
+    """``python -m pipeline.validate [overrides]``: configuration errors are one line, exit code 2."""
+    run_app("validate", run, ValidateConfig)
 
 
 if __name__ == "__main__":

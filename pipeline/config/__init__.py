@@ -1,1 +1,1 @@
-"""Typed configuration: one dataclass schema per config group, one validator, one error wording, the Hydra app runner."""
+"""Configuration, the bottom layer: declared field checks and the one validator (checks), typed nodes from OmegaConf (typed), where the shipped configs are (paths), the Hydra app runner (app)."""

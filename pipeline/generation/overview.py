@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import spectrogram
 
-from pipeline.storage import dataset
+from pipeline import storage as dataset
 from pipeline.storage.atomic import atomic_write
 
 

@@ -1,7 +1,7 @@
 """One dataset run end to end, as a joblib worker executes it.
 
-``execute_run`` takes only plain data (the resolved config as a dict, the run id, the
-run seed and the dataset folder), samples everything for the run from its own
+``execute_run`` takes the validated configuration (:class:`GenerateConfig`, picklable), the
+run id, the run seed and the dataset folder, samples everything for the run from its own
 ``numpy.random.Generator``, simulates, writes the run's Parquet files and a record
 ``meta/runs/<run_id>.json``, and returns the record. Any failure (infeasible geometry,
 solver divergence, tensile contact) becomes a record with ``status = "failed"`` and the
@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.storage import dataset
+from pipeline import storage as dataset
 from pipeline.storage.atomic import atomic_write
 from pipeline.simulation.drive_by import DriveBySettings, axle_schedule, choose_step, simulate_drive_by
-from pipeline.track.irregularity import IrregularitySpec, check_excitation, synthesize
-from pipeline.physics.parameters import Infrastructure, Vehicle
+from pipeline.generation.schema import GenerateConfig
+from pipeline.physics.parameters import Vehicle
+from pipeline.track.irregularity import check_excitation, synthesize
 from pipeline.track.profiles import sample_profile
 from pipeline.track.ground_truth import build_track
 
@@ -59,16 +60,17 @@ def loaded_vehicle(vehicle: Vehicle, payload_kg: float) -> Vehicle:
                          car_body_pitch_inertia_kgm2=vehicle.car_body_pitch_inertia_kgm2 * scale)
 
 
-def sample_run_conditions(cfg: dict, rng: np.random.Generator) -> dict:
+def sample_run_conditions(config: GenerateConfig, rng: np.random.Generator) -> dict:
     """Speed and payload of one run, drawn from the ``sim`` ranges."""
-    sim = cfg["sim"]
-    speed_kmh = float(sim["speed_kmh"]) + float(sim["speed_spread_kmh"]) * rng.uniform(-1.0, 1.0)
-    payload_kg = float(rng.uniform(*sim["payload_kg"])) if sim["payload_kg"][1] > sim["payload_kg"][0] \
-        else float(sim["payload_kg"][0])
+    sim = config.sim
+    speed_kmh = sim.speed_kmh + sim.speed_spread_kmh * rng.uniform(-1.0, 1.0)
+    low_kg, high_kg = sim.payload_kg
+    payload_kg = float(rng.uniform(low_kg, high_kg)) if high_kg > low_kg else float(low_kg)
     return {"speed_ms": speed_kmh / 3.6, "speed_kmh": speed_kmh, "payload_kg": payload_kg}
 
 
-def simulate_run(cfg: dict, seed: int, scalars: dict, root: str | None = None, run_id: int = 0) -> dict | None:
+def simulate_run(config: GenerateConfig, seed: int, scalars: dict, root: str | None = None,
+                 run_id: int = 0) -> dict | None:
     """Sample and simulate one run.
 
     With ``root``, the run's profile and signals are written to that dataset folder as
@@ -78,26 +80,25 @@ def simulate_run(cfg: dict, seed: int, scalars: dict, root: str | None = None, r
     drew.
     """
     rng_conditions, rng_profile, rng_irregularity, rng_noise = np.random.default_rng(seed).spawn(4)
-    sim = cfg["sim"]
-    infra = Infrastructure.from_config(cfg["infrastructure"])
-    conditions = sample_run_conditions(cfg, rng_conditions)
-    scalars.update(conditions, length_m=float(sim["length_m"]), diameter_method=cfg["modeling"]["diameter_method"])
-    vehicle = loaded_vehicle(Vehicle.from_config(cfg["vehicle"]), conditions["payload_kg"])
-    length_m = float(sim["length_m"])
-    profile = sample_profile(cfg["profile"], length_m, float(sim["profile_dx_m"]), rng_profile, infra.poisson_ratio)
+    sim, infra, method = config.sim, config.infrastructure, config.modeling.diameter_method
+    conditions = sample_run_conditions(config, rng_conditions)
+    scalars.update(conditions, length_m=float(sim.length_m), diameter_method=method)
+    vehicle = loaded_vehicle(config.vehicle, conditions["payload_kg"])
+    length_m = float(sim.length_m)
+    profile = sample_profile(config.profile, length_m, sim.profile_dx_m, rng_profile, infra.poisson_ratio)
     scalars.update({k: v for k, v in profile.scalars.items() if np.isscalar(v)})
-    track = build_track(profile, infra, vehicle, cfg["modeling"]["diameter_method"])
+    track = build_track(profile, infra, vehicle, method)
 
     fsim = track.columns["fsim_hz"]
-    rate = float(sim["output_rate_hz"])
-    step_s = choose_step(float(np.nanmax(fsim)), rate) if sim["step_s"] == "auto" else float(sim["step_s"])
+    rate = float(sim.output_rate_hz)
+    step_s = choose_step(float(np.nanmax(fsim)), rate) if sim.step_s == "auto" else float(sim.step_s)
     scalars["step_s"] = step_s
     settings = DriveBySettings(
-        speed_ms=conditions["speed_ms"], length_m=length_m, lead_in_m=float(sim["lead_in_m"]),
+        speed_ms=conditions["speed_ms"], length_m=length_m, lead_in_m=float(sim.lead_in_m),
         step_s=step_s, output_rate_hz=rate,
-        sleeper_stiffness_modulation=float(sim["sleeper_stiffness_modulation"]),
-        accelerometer_noise_ms2=float(sim["accelerometer_noise_ms2"]))
-    spec = IrregularitySpec.from_config(cfg["irregularity"])
+        sleeper_stiffness_modulation=float(sim.sleeper_stiffness_modulation),
+        accelerometer_noise_ms2=float(sim.accelerometer_noise_ms2))
+    spec = config.irregularity
     if spec.active:  # the label mode must be excited (f1 over a stiff structure may exceed any MBS mode)
         check_excitation(spec, settings.speed_ms, float(np.nanmax(fsim)))
     x_start, _ = axle_schedule(vehicle, settings)
@@ -123,13 +124,13 @@ def simulate_run(cfg: dict, seed: int, scalars: dict, root: str | None = None, r
     return None
 
 
-def execute_run(cfg: dict, run_id: int, seed: int, root: str) -> dict:
+def execute_run(config: GenerateConfig, run_id: int, seed: int, root: str) -> dict:
     """Worker entry point: simulate, write the run's files and its record; never raises."""
     start = time.perf_counter()
     record = {"run_id": int(run_id), "seed": int(seed), "status": "ok", "error": ""}
     scalars: dict = {}
     try:
-        simulate_run(cfg, seed, scalars, root=root, run_id=run_id)
+        simulate_run(config, seed, scalars, root=root, run_id=run_id)
     except Exception as err:  # noqa: BLE001 - a failed run is data, the pool goes on
         record.update(status="failed", error=f"{type(err).__name__}: {err}")
     record.update(scalars)

@@ -31,12 +31,6 @@ _BISECTION_STEPS = 60
 CALIBRATION_TOLERANCE = 1e-3
 
 
-def check_method(method: str) -> str:
-    if method not in DIAMETER_METHODS:
-        raise ValueError(f"modeling.diameter_method must be one of {DIAMETER_METHODS} ({method!r} given)")
-    return method
-
-
 def layer_sets(infra: Infrastructure, theta_m, h_su_m, rho_su_kgm3, k_su_npm, k_ba_npm=None, k_sl_npm=None) -> dict:
     """``TrackSet`` fields as arrays for given diameters and local soil (broadcast)."""
     theta = np.asarray(theta_m, dtype=float)
@@ -136,7 +130,8 @@ def element_geometry(
     fields under ``sets``. Soil stiffness: give ``e_su_pa`` or ``k_su_npm`` (default: the
     infrastructure's nominal k_i,su); heights and densities default to nominal.
     """
-    check_method(method)
+    if method not in DIAMETER_METHODS:
+        raise ValueError(f"method must be one of {DIAMETER_METHODS} ({method!r} given)")
     h = infra.subgrade_height_m if h_su_m is None else h_su_m
     rho = infra.subgrade_density_kgm3 if rho_su_kgm3 is None else rho_su_kgm3
     soil = {"youngs_modulus_pa": e_su_pa} if e_su_pa is not None else {

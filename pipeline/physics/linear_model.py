@@ -1,10 +1,11 @@
-"""Mass, stiffness and damping matrices of the coach-and-track model, assembled by hand.
+"""The coach-and-track model's M [kg, kg m^2], C [N s/m] and K [N/m] matrices, assembled by hand.
 
-This is the same vertical-plane model that ``pipeline.mbs`` builds in exudyn, written out
-as linear algebra without exudyn: 22 coordinates (car body and two bogies in bounce and
-pitch, four axles, and four sets of sleeper, ballast and subgrade in bounce). It serves two
-jobs: the independent reference that exudyn's eigenfrequencies are tested against, and a
-fast batched eigen-solve for ground truth along a track profile (thousands of points).
+This is the same vertical-plane model that ``pipeline.simulation.model`` builds in exudyn
+(docs/model.md section 2), written out as linear algebra without exudyn, over the 22
+coordinates of ``topology`` in their order (car body and two bogies in bounce and pitch,
+four axles, and four sets of sleeper, ballast and subgrade in bounce). It serves two jobs:
+the independent reference that exudyn's eigenfrequencies are tested against, and a fast
+batched eigen-solve for ground truth along a track profile (thousands of points).
 
 Pitch convention: a point at x (forward, from the body centre) moves by z + x * pitch.
 """
@@ -16,21 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.physics.parameters import TrackSet, Vehicle
-
-N_SETS = 4
-SET_LAYERS = ("sleeper", "ballast", "subgrade")
-DOF_NAMES: tuple[str, ...] = (
-    "car_body_z",
-    "car_body_pitch",
-    "bogie1_z",
-    "bogie1_pitch",
-    "bogie2_z",
-    "bogie2_pitch",
-    *(f"axle{i}_z" for i in range(1, N_SETS + 1)),
-    *(f"{layer}{i}_z" for i in range(1, N_SETS + 1) for layer in SET_LAYERS),
-)
-DOF = {name: i for i, name in enumerate(DOF_NAMES)}
-N_DOF = len(DOF_NAMES)
+from pipeline.physics.topology import DOF, N_DOF, N_SETS, SET_LAYERS
 
 
 def _pattern(pairs: dict[str, float]) -> np.ndarray:

@@ -1,8 +1,10 @@
 """Find the subgrade mode among a model's modes by modal assurance, never by index.
 
-The mode of interest (paper section 2.3, DESIGN.md section 3): all infrastructure bodies
-plus the unsprung mass (axles) moving in phase on the subgrade springs. Its reference shape
-is 1 on every axle, sleeper, ballast and subgrade coordinate and 0 on the sprung vehicle.
+The mode of interest (paper section 2.3, docs/model.md section 3): all infrastructure
+bodies plus the unsprung mass (axles) moving in phase on the subgrade springs. Its
+reference shape is 1 on every axle, sleeper, ballast and subgrade coordinate and 0 on the
+sprung vehicle. Shapes are over the ``topology`` coordinates; frequencies in Hz, MAC and
+energy shares in [0, 1].
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.physics.linear_model import DOF_NAMES
+from pipeline.physics.topology import DOF_NAMES
 
 SPRUNG_PREFIXES = ("car_body", "bogie")
 SUBGRADE_PREFIXES = ("axle", "sleeper", "ballast", "subgrade")

@@ -1,82 +1,48 @@
-"""Plain parameter records for the coach and the infrastructure sets, built from config.
+"""Parameter records of the coach and the infrastructure sets (SI units).
 
-All values SI. ``from_config`` accepts a dict or an OmegaConf node holding exactly the
-keys of ``conf/vehicle/*.yaml`` or ``conf/infrastructure/*.yaml`` and checks each value.
+``Vehicle`` and ``Infrastructure`` are also the schemas of the ``vehicle/`` and
+``infrastructure/`` config groups: each field declares what it allows
+(:mod:`pipeline.config.checks`), cross-field rules are in ``rules()``. Treat instances as values
+(``with_`` returns a changed copy).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
-from typing import Any, Mapping
+from dataclasses import dataclass, replace
 
-from omegaconf import DictConfig, ListConfig, OmegaConf
+from pipeline.config.checks import number
 
-from pipeline.physics.modeling import check_non_negative, check_poisson, check_positive
-
-__all__ = ["Vehicle", "Infrastructure", "TrackSet", "to_plain", "config_error"]
+__all__ = ["Vehicle", "Infrastructure", "TrackSet"]
 
 
-def config_error(key: str, value: Any, allowed: str) -> ValueError:
-    """The package's one wording for a bad config value: which key, which value, what is allowed."""
-    return ValueError(f"{key} = {value!r} is not allowed: {allowed}")
+def _positive(doc: str = ""):
+    return number(gt=0, doc=doc)
 
 
-def to_plain(cfg: Any) -> Any:
-    """Plain Python containers from an OmegaConf node (resolved) or nested mappings;
-    anything else is returned as it is. Every config reader in the package uses this."""
-    if isinstance(cfg, (DictConfig, ListConfig)):
-        return OmegaConf.to_container(cfg, resolve=True)
-    if isinstance(cfg, Mapping):
-        return {k: to_plain(v) for k, v in cfg.items()}
-    return cfg
+def _non_negative(doc: str = ""):
+    return number(ge=0, doc=doc)
 
 
-def _build(cls, cfg: Mapping, group: str, non_negative: tuple[str, ...] = ()):
-    values = dict(to_plain(cfg))
-    names = [f.name for f in fields(cls)]
-    unknown = sorted(set(values) - set(names))
-    missing = [n for n in names if n not in values]
-    if unknown:
-        raise ValueError(f"{group}: unknown key(s) {unknown}; allowed keys are {names}")
-    if missing:
-        raise ValueError(f"{group}: missing key(s) {missing}")
-    for name in names:
-        check = check_non_negative if name in non_negative else check_positive
-        if name == "poisson_ratio":
-            check_poisson(values[name])
-        else:
-            check(f"{group}.{name}", values[name])
-        values[name] = float(values[name])
-    return cls(**values)
-
-
-@dataclass(frozen=True)
+@dataclass
 class Vehicle:
     """Passenger coach in the vertical plane (paper Table 2); per-axle primary, per-bogie secondary."""
 
-    car_body_mass_kg: float
-    car_body_pitch_inertia_kgm2: float
-    bogie_mass_kg: float
-    bogie_pitch_inertia_kgm2: float
-    axle_mass_kg: float
-    primary_stiffness_npm: float
-    primary_damping_nspm: float
-    secondary_stiffness_npm: float
-    secondary_damping_nspm: float
-    bogie_centre_distance_m: float
-    wheelbase_m: float
+    car_body_mass_kg: float = _positive("car body mass [kg]")
+    car_body_pitch_inertia_kgm2: float = _positive("car body pitch inertia [kg m^2]")
+    bogie_mass_kg: float = _positive("mass of one bogie frame [kg]")
+    bogie_pitch_inertia_kgm2: float = _positive("bogie pitch inertia [kg m^2]")
+    axle_mass_kg: float = _positive("unsprung mass of one wheelset [kg]")
+    primary_stiffness_npm: float = _positive("primary suspension per axle, k_v,s1 [N/m]")
+    primary_damping_nspm: float = _non_negative("primary damping per axle, C_v,s1 [N s/m]")
+    secondary_stiffness_npm: float = _positive("secondary suspension per bogie, k_v,s2 [N/m]")
+    secondary_damping_nspm: float = _non_negative("secondary damping per bogie, C_v,s2 [N s/m]")
+    bogie_centre_distance_m: float = _positive("distance of the bogie centres, 2 l_c [m]")
+    wheelbase_m: float = _positive("bogie wheelbase, 2 l_w [m]")
 
-    @classmethod
-    def from_config(cls, cfg: Mapping) -> "Vehicle":
-        vehicle = _build(
-            cls, cfg, "vehicle", non_negative=("primary_damping_nspm", "secondary_damping_nspm")
-        )
-        if vehicle.wheelbase_m >= vehicle.bogie_centre_distance_m:
-            raise ValueError(
-                f"vehicle.wheelbase_m ({vehicle.wheelbase_m} given) must be smaller than "
-                f"vehicle.bogie_centre_distance_m ({vehicle.bogie_centre_distance_m} given)"
-            )
-        return vehicle
+    def rules(self):
+        if self.wheelbase_m >= self.bogie_centre_distance_m:
+            yield ("wheelbase_m", self.wheelbase_m,
+                   f"smaller than vehicle.bogie_centre_distance_m ({self.bogie_centre_distance_m:g})")
 
     def axle_offsets_m(self) -> tuple[float, float, float, float]:
         """Axle x positions relative to the car-body centre, leading axle first [m]."""
@@ -87,35 +53,26 @@ class Vehicle:
         return replace(self, **changes)
 
 
-@dataclass(frozen=True)
+@dataclass
 class Infrastructure:
-    """Nominal track (paper Table 3 with k_i,su = 257 kN/mm, see DESIGN.md section 2)."""
+    """Nominal track (paper Table 3 with k_i,su = 257 kN/mm, see docs/model.md)."""
 
-    sleeper_mass_kg: float
-    rail_mass_per_set_kg: float
-    sleeper_length_m: float
-    sleeper_width_m: float
-    sleeper_spacing_m: float
-    sleeper_stiffness_npm: float
-    ballast_stiffness_npm: float
-    layer_damping_nspm: float
-    ballast_height_m: float
-    ballast_density_kgm3: float
-    subgrade_height_m: float
-    subgrade_density_kgm3: float
-    subgrade_stiffness_npm: float
-    poisson_ratio: float
-    contact_stiffness_npm: float
-    contact_damping_nspm: float
-
-    @classmethod
-    def from_config(cls, cfg: Mapping) -> "Infrastructure":
-        return _build(
-            cls,
-            cfg,
-            "infrastructure",
-            non_negative=("rail_mass_per_set_kg", "layer_damping_nspm", "contact_damping_nspm"),
-        )
+    sleeper_mass_kg: float = _positive("sleeper mass [kg]")
+    rail_mass_per_set_kg: float = _non_negative("rail mass carried by one set [kg]")
+    sleeper_length_m: float = _positive("sleeper length, 2a [m]")
+    sleeper_width_m: float = _positive("sleeper width, 2b [m]")
+    sleeper_spacing_m: float = _positive("sleeper spacing, L_sl [m]")
+    sleeper_stiffness_npm: float = _positive("sleeper -> ballast spring per set, k_i,sl [N/m]")
+    ballast_stiffness_npm: float = _positive("ballast -> subgrade spring per set, k_i,ba [N/m]")
+    layer_damping_nspm: float = _non_negative("damping of every layer spring, C_i,l [N s/m]")
+    ballast_height_m: float = _positive("ballast layer height [m]")
+    ballast_density_kgm3: float = _positive("ballast density [kg/m^3]")
+    subgrade_height_m: float = _positive("nominal subgrade height [m]")
+    subgrade_density_kgm3: float = _positive("nominal subgrade density [kg/m^3]")
+    subgrade_stiffness_npm: float = _positive("nominal subgrade spring to ground, k_i,su [N/m]")
+    poisson_ratio: float = number(gt=0, lt=0.5, doc="Poisson's ratio of the subgrade soil")
+    contact_stiffness_npm: float = _positive("wheel/rail contact spring per axle [N/m]")
+    contact_damping_nspm: float = _non_negative("wheel/rail contact damping per axle [N s/m]")
 
     @property
     def sleeper_body_mass_kg(self) -> float:

@@ -1,7 +1,7 @@
 """One drive-by: the coach at constant speed over a sampled track, integrated in exudyn.
 
-The infrastructure sets travel with their axles (the paper's Simpack approach, DESIGN.md
-section 4): each set carries the track values at its axle's position
+The infrastructure sets travel with their axles (the paper's Simpack approach,
+docs/model.md section 5): each set carries the track values at its axle's position
 x_i(t) = x_c0 + v t + offset_i: layer stiffnesses (parameter updates), layer masses (mass
 updates; the mass matrix is rebuilt each step) on the profile grid, and the vertical
 irregularity as the offset of the wheel/rail contact spring, every step (``TrackFeed``).
@@ -10,7 +10,8 @@ period L_sl.
 
 The run starts with the leading axle ``lead_in_m`` before x = 0 (transients from the
 static start decay there) and ends when the trailing axle reaches the track end; each
-axle's samples are kept while it is on the track, 0 <= x <= length.
+axle's samples are kept while it is on the track, 0 <= x <= length. SI units throughout
+(m, s, m/s, m/s^2, N), as the names' suffixes say.
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.simulation.model import CoachTrackModel
 from pipeline.physics.parameters import Infrastructure, TrackSet, Vehicle
+from pipeline.simulation.model import CoachTrackModel
+from pipeline.simulation.solver import simulate
 from pipeline.track.ground_truth import GROUND_TRUTH_COLUMNS, Track
 
 
@@ -175,8 +177,8 @@ def simulate_drive_by(
             (write or kept.append)(columns)
         return True
 
-    model.simulate(end_time_s=n_steps * settings.step_s, step_s=settings.step_s,
-                   output_period_s=1.0 / settings.output_rate_hz, update=feed, update_masses=True, sink=sink)
+    simulate(model, end_time_s=n_steps * settings.step_s, step_s=settings.step_s,
+             output_period_s=1.0 / settings.output_rate_hz, update=feed, update_masses=True, sink=sink)
     if loss:
         raise ContactLossError(loss[0])
     if write is None:

@@ -1,4 +1,9 @@
-"""The coach-and-track multibody model in exudyn: the only module that calls exudyn.
+"""The coach-and-track multibody model built in exudyn: bodies, springs, markers, modes.
+
+This module builds the system, modulates and updates its track parameters and solves its
+undamped modes; ``solver`` integrates it and ``recorder`` samples the output
+(docs/model.md section 2). SI units: m, rad, kg, kg m^2, N/m, N s/m; frequencies in Hz;
+coordinates named and ordered as in ``pipeline.physics.topology``.
 
 Vertical plane, x forward, y up. Car body and bogies are ``RigidBody2D`` bodies whose
 unused horizontal coordinate is fixed to ground (``CoordinateConstraint``; in the modal
@@ -14,33 +19,20 @@ Every worker builds its own ``CoachTrackModel`` (a fresh ``SystemContainer``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import exudyn as exu
 import exudyn.itemInterface as ei
 import numpy as np
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
-from pipeline.physics.linear_model import DOF_NAMES, N_SETS, SET_LAYERS
 from pipeline.physics.parameters import TrackSet, Vehicle
+from pipeline.physics.topology import DOF_NAMES, N_SETS, SET_LAYERS
 
 GRAVITY_MS2 = 9.81
 _VERTICAL = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # Mass1D local x -> global y
 
 
-@dataclass
-class SimulationResult:
-    """Output sampled every ``output_period_s``; arrays (n_samples,) or (n_samples, 4 axles/sets)."""
-
-    t_s: np.ndarray
-    axle_acceleration_ms2: np.ndarray
-    axle_displacement_m: np.ndarray
-    contact_force_n: np.ndarray  # compressive positive
-    subgrade_displacement_m: np.ndarray
-
-
 class CoachTrackModel:
-    """Coach with four infrastructure sets, one under each axle (DESIGN.md section 3)."""
+    """Coach with four infrastructure sets, one under each axle (docs/model.md section 2)."""
 
     def __init__(self, vehicle: Vehicle, sets: TrackSet | list[TrackSet], gravity: bool = True):
         sets = [sets] * N_SETS if isinstance(sets, TrackSet) else list(sets)
@@ -161,7 +153,7 @@ class CoachTrackModel:
 
     # -- coordinates ----------------------------------------------------------------
     def coordinate_indices(self) -> dict[str, int]:
-        """Exudyn ODE2 index of every named coordinate (``linear_model.DOF_NAMES``)."""
+        """Exudyn ODE2 index of every named coordinate (``topology.DOF_NAMES``)."""
         if not self._coordinate_of:
             for node, names in self._node_names:
                 start = self.mbs.GetNodeODE2Index(node)
@@ -189,157 +181,20 @@ class CoachTrackModel:
         rows = [self.coordinate_indices()[name] for name in DOF_NAMES]
         return np.sqrt(np.abs(omega2)) / (2.0 * np.pi), np.asarray(vectors)[rows, :]
 
-    # -- time integration ------------------------------------------------------------
-    def simulate(
-        self,
-        end_time_s: float,
-        step_s: float,
-        output_period_s: float,
-        update=None,
-        initial_displacement_m: dict[str, float] | None = None,
-        start_from_static: bool = True,
-        spectral_radius: float = 0.9,
-        update_masses: bool = False,
-        sink=None,
-        chunk_samples: int = 8192,
-    ) -> SimulationResult | None:
-        """Integrate with exudyn's generalized-alpha solver; output every ``output_period_s``.
+    # -- track state ----------------------------------------------------------------
+    def set_track_state(self, state: dict) -> None:
+        """Set per-set parameters: ``state`` maps a key to 4 values (one per set).
 
-        ``update(step_index) -> dict`` (optional) gives the track state for the step that
-        ends at ``step_index * step_s``: keys ``contact_offset_m``, ``<layer>_stiffness_npm``
-        and, with ``update_masses``, ``<layer>_mass_kg`` (layer: sleeper, ballast, subgrade),
-        each an array (4,). ``initial_displacement_m`` adds displacements (by coordinate
-        name) to the start state. Output is recorded from the solver state (no exudyn
-        sensors): with ``sink``, ``sink(chunk)`` receives a ``SimulationResult`` every
-        ``chunk_samples`` samples (memory stays constant; return False to stop the run) and
-        nothing is returned; without, the whole result is returned.
+        Keys: ``contact_offset_m`` [m] (track irregularity), ``<layer>_stiffness_npm`` [N/m]
+        and ``<layer>_mass_kg`` [kg], layer in ``SET_LAYERS``.
         """
-        mbs = self.mbs
-        settings = exu.SimulationSettings()
-        settings.solution.file.write = False
-        settings.solution.sensors.active = False
-        settings.timeIntegration.numberOfSteps = int(round(end_time_s / step_s))
-        settings.timeIntegration.endTime = settings.timeIntegration.numberOfSteps * step_s
-        settings.timeIntegration.generalizedAlpha.spectralRadius = spectral_radius
-        settings.timeIntegration.newton.useModifiedNewton = True
-        # the track changes stiffness every step: a fresh Jacobian per step keeps Newton at ~1 iteration
-        settings.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
-        settings.timeIntegration.reuseConstantMassMatrix = not update_masses
-        settings.timeIntegration.verboseMode = 0
-        settings.show.statistics = False
-        settings.show.computationTime = False
-        settings.linearSolver.solverType = exu.LinearSolverType.EXUdense
-
-        self._offsets_now = np.zeros(N_SETS)
-        if update is not None:
-            self._apply(update(0))
-        mbs.Assemble()  # after all items are added: Assemble resets the initial state
-        if start_from_static and self.gravity:
-            static = exu.SimulationSettings()
-            static.solution.file.write = False
-            static.solution.sensors.active = False
-            static.show.statistics = False
-            static.staticSolver.verboseMode = 0
-            mbs.SolveStatic(static, updateInitialValues=True)
-        if initial_displacement_m:
-            self._displace(initial_displacement_m)
-
-        stride = int(round(output_period_s / step_s))
-        recorder = _Recorder(self, chunk_samples, sink)
-        stop = []
-
-        def pre_step(mbs_, t):  # set after the static solve, which would call it too
-            k = int(round(t / step_s))
-            if k % stride == 0 and not recorder.record(t):
-                stop.append(t)
-                return False
-            if update is not None:
-                self._apply(update(k + 1))
-            return True
-
-        mbs.SetPreStepUserFunction(pre_step)
-        ok = mbs.SolveDynamic(settings)
-        if not ok and not stop:
-            raise RuntimeError("exudyn time integration did not converge")
-        if not stop and settings.timeIntegration.numberOfSteps % stride == 0:
-            recorder.record(settings.timeIntegration.endTime)
-        return recorder.finish()
-
-    def _apply(self, state: dict) -> None:
-        """Set per-set parameters: ``state`` maps a key of ``_targets`` to 4 values."""
         set_param = self.mbs.SetObjectParameter
-        if "contact_offset_m" in state:
-            self._offsets_now = state["contact_offset_m"]
         for key, values in state.items():
             objects, parameter = self._targets[key]
             for item, value in zip(objects, values):
                 set_param(item, parameter, float(value))
 
-    def _displace(self, displacement: dict[str, float]) -> None:
-        index = self.coordinate_indices()
-        state = self.mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial)
-        state = np.array(state)
-        for name, value in displacement.items():
-            state[index[name]] += value
-        self.mbs.systemData.SetODE2Coordinates(state, configuration=exu.ConfigurationType.Initial)
-
-
-class _Recorder:
-    """Collects output samples from the solver state into fixed-size chunks."""
-
-    FIELDS = ("acc", "disp", "sleeper", "vel", "sleeper_vel", "subgrade", "offset")
-
-    def __init__(self, model: CoachTrackModel, chunk_samples: int, sink):
-        index = model.coordinate_indices()
-        self.data = model.mbs.systemData
-        self.axles = np.array([index[f"axle{i}_z"] for i in range(1, N_SETS + 1)])
-        self.sleepers = np.array([index[f"sleeper{i}_z"] for i in range(1, N_SETS + 1)])
-        self.subgrades = np.array([index[f"subgrade{i}_z"] for i in range(1, N_SETS + 1)])
-        self.k_contact = np.array([s.contact_stiffness_npm for s in model.sets])
-        self.c_contact = np.array([s.contact_damping_nspm for s in model.sets])
-        self.model, self.sink, self.size = model, sink, chunk_samples
-        self.kept: list[SimulationResult] = []
-        self._new_buffers()
-
-    def _new_buffers(self) -> None:
-        self.t = np.empty(self.size)
-        self.buffers = {name: np.empty((self.size, N_SETS)) for name in self.FIELDS}
-        self.n = 0
-
-    def record(self, t: float) -> bool:
-        q = np.asarray(self.data.GetODE2Coordinates())
-        v = np.asarray(self.data.GetODE2Coordinates_t())
-        j, b = self.n, self.buffers
-        self.t[j] = t
-        b["acc"][j] = np.asarray(self.data.GetODE2Coordinates_tt())[self.axles]
-        b["disp"][j], b["sleeper"][j], b["subgrade"][j] = q[self.axles], q[self.sleepers], q[self.subgrades]
-        b["vel"][j], b["sleeper_vel"][j] = v[self.axles], v[self.sleepers]
-        b["offset"][j] = self.model._offsets_now
-        self.n += 1
-        return self.flush() if self.n == self.size else True
-
-    def flush(self) -> bool:
-        if self.n == 0:
-            return True
-        b = {name: values[:self.n] for name, values in self.buffers.items()}
-        # contact spring force on (axle - sleeper - offset), compressive positive
-        force = -(self.k_contact * (b["disp"] - b["sleeper"] - b["offset"]) + self.c_contact * (b["vel"] - b["sleeper_vel"]))
-        chunk = SimulationResult(self.t[:self.n].copy(), b["acc"].copy(), b["disp"].copy(), force, b["subgrade"].copy())
-        self._new_buffers()
-        if self.sink is None:
-            self.kept.append(chunk)
-            return True
-        return self.sink(chunk) is not False
-
-    def finish(self) -> SimulationResult | None:
-        self.flush()
-        if self.sink is not None:
-            return None
-        parts = self.kept
-        return SimulationResult(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                                  ("t_s", "axle_acceleration_ms2", "axle_displacement_m", "contact_force_n",
-                                   "subgrade_displacement_m")))
-
 
 def exudyn_version() -> str:
-    return exu.GetVersionString()
+    """Version of the exudyn that builds and integrates the model."""
+    return exu.config.Version()

@@ -56,13 +56,13 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any, Optional
 
 import numpy as np
 from scipy import fft, integrate
 
-from pipeline.physics.parameters import config_error, to_plain
+from pipeline.config.checks import choice, config_error, flag, integer, number
 
 __all__ = [
     "SPECTRA",
@@ -130,106 +130,50 @@ _ISO_LOG_W, _ISO_LOG_S0 = _iso_log_table()
 
 # --- config ---------------------------------------------------------------------------
 
-def _bad(key: str, value, allowed: str) -> ValueError:
-    return config_error(f"irregularity.{key}", value, allowed)
-
-
-def _number(key: str, value, *, positive: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise _bad(key, value, "expected a finite number")
-    if positive and value <= 0:
-        raise _bad(key, value, "must be > 0")
+def _positive(key: str, value) -> float:
+    """Function-argument check: a finite number > 0, named in the error."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
+        raise config_error(key, value, "a number > 0")
     return float(value)
 
 
-def _plain(cfg) -> dict:
-    cfg = {} if cfg is None else to_plain(cfg)
-    if not isinstance(cfg, Mapping):
-        raise ValueError(f"irregularity config must be a mapping, got {type(cfg)}")
-    return dict(cfg)
-
-
-def _check_keys(prefix: str, cfg: dict, allowed: set[str]) -> None:
-    unknown = sorted(set(cfg) - allowed)
-    if unknown:
-        raise ValueError(
-            f"irregularity{prefix}: unknown key(s) {unknown}; allowed keys are {sorted(allowed)}"
-        )
-
-
-@dataclass(frozen=True)
+@dataclass
 class RoughnessSpec:
     """Optional rail roughness added to the track spectrum (independent process)."""
 
-    enabled: bool = True
-    model: str = "iso3095"
-    offset_db: float = 0.0  # added to every band level
-
-    def __post_init__(self):
-        if not isinstance(self.enabled, bool):
-            raise _bad("roughness.enabled", self.enabled, "expected true or false")
-        if self.model not in ROUGHNESS_MODELS:
-            raise _bad("roughness.model", self.model, f"allowed: {list(ROUGHNESS_MODELS)}")
-        object.__setattr__(
-            self, "offset_db", _number("roughness.offset_db", self.offset_db, positive=False)
-        )
-
-    @classmethod
-    def from_config(cls, cfg) -> RoughnessSpec:
-        d = _plain(cfg)
-        _check_keys(".roughness", d, {"enabled", "model", "offset_db"})
-        return cls(**d)
+    enabled: Any = flag(True, doc="add rail roughness")
+    model: str = choice("iso3095", ROUGHNESS_MODELS, doc="roughness spectrum")
+    offset_db: float = number(0.0, doc="added to every band level [dB]")
 
 
-@dataclass(frozen=True)
+@dataclass
 class IrregularitySpec:
-    """Validated irregularity settings; build with :meth:`from_config`.
+    """Irregularity settings, the schema of the ``irregularity/`` config group.
 
     spectrum: one of :data:`SPECTRA`; fra_class: 1..6 for ``fra`` only (else None);
     wavelength_min_m < wavelength_max_m [m]: the synthesized band; dx_m [m]: profile grid
     spacing, at most wavelength_min_m / MIN_POINTS_PER_WAVELENGTH.
     """
 
-    spectrum: str = "german_low"
-    fra_class: int | None = None
-    wavelength_min_m: float = 0.2
-    wavelength_max_m: float = 150.0
-    dx_m: float = 0.025
+    spectrum: str = choice("german_low", SPECTRA, doc="track spectrum")
+    fra_class: Optional[int] = integer(None, ge=1, le=6, optional=True, doc="FRA class 1..6 (6 best), fra only")
+    wavelength_min_m: float = number(0.2, gt=0, doc="shortest synthesized wavelength [m]")
+    wavelength_max_m: float = number(150.0, gt=0, doc="longest synthesized wavelength [m]")
+    dx_m: float = number(0.025, gt=0, doc="profile grid [m]")
     roughness: RoughnessSpec = field(default_factory=RoughnessSpec)
 
-    def __post_init__(self):
-        if self.spectrum not in SPECTRA:
-            raise _bad("spectrum", self.spectrum, f"allowed: {list(SPECTRA)}")
-        if self.spectrum == "fra":
-            c = self.fra_class
-            if isinstance(c, bool) or not isinstance(c, numbers.Integral) or not 1 <= c <= 6:
-                raise _bad("fra_class", c, "spectrum 'fra' needs an integer class 1..6")
-        elif self.fra_class is not None:
-            raise _bad("fra_class", self.fra_class,
-                       f"only used with spectrum 'fra' (spectrum is {self.spectrum!r}); use null")
-        lo = _number("wavelength_min_m", self.wavelength_min_m)
-        hi = _number("wavelength_max_m", self.wavelength_max_m)
-        if lo >= hi:
-            raise _bad("wavelength_min_m", self.wavelength_min_m,
-                       f"must be < wavelength_max_m={self.wavelength_max_m!r}")
-        dx = _check_dx(self.dx_m, lo, key="dx_m")
-        if isinstance(self.roughness, RoughnessSpec):
-            rough = self.roughness
-        else:
-            rough = RoughnessSpec.from_config(self.roughness)
-        for name, value in (("wavelength_min_m", lo), ("wavelength_max_m", hi), ("dx_m", dx),
-                            ("roughness", rough)):
-            object.__setattr__(self, name, value)
-
-    @classmethod
-    def from_config(cls, cfg) -> IrregularitySpec:
-        """From a plain dict or OmegaConf DictConfig (keys as the dataclass fields)."""
-        d = _plain(cfg)
-        _check_keys("", d, {"spectrum", "fra_class", "wavelength_min_m", "wavelength_max_m",
-                            "dx_m", "roughness"})
-        if "roughness" in d:
-            d["roughness"] = RoughnessSpec.from_config(d["roughness"])
-        return cls(**d)
+    def rules(self):
+        if self.spectrum == "fra" and self.fra_class is None:
+            yield "fra_class", self.fra_class, "spectrum 'fra' needs an integer class 1..6"
+        if self.spectrum != "fra" and self.fra_class is not None:
+            yield ("fra_class", self.fra_class,
+                   f"only used with spectrum 'fra' (spectrum is {self.spectrum!r}); use null")
+        if self.wavelength_min_m >= self.wavelength_max_m:
+            yield "wavelength_min_m", self.wavelength_min_m, f"< wavelength_max_m = {self.wavelength_max_m!r}"
+        limit = self.wavelength_min_m / MIN_POINTS_PER_WAVELENGTH
+        if self.dx_m > limit * (1 + 1e-12):
+            yield ("dx_m", self.dx_m, f"too coarse for wavelength_min_m={self.wavelength_min_m:g}: need "
+                                      f"<= wavelength_min_m/{MIN_POINTS_PER_WAVELENGTH} = {limit:g} m")
 
     @property
     def active(self) -> bool:
@@ -240,15 +184,6 @@ class IrregularitySpec:
     def omega_band_radpm(self) -> tuple[float, float]:
         """(Omega_min, Omega_max) [rad/m] of the synthesized band."""
         return 2 * np.pi / self.wavelength_max_m, 2 * np.pi / self.wavelength_min_m
-
-
-def _check_dx(dx_m, wavelength_min_m: float, key: str) -> float:
-    dx = _number(key, dx_m)
-    limit = wavelength_min_m / MIN_POINTS_PER_WAVELENGTH
-    if dx > limit * (1 + 1e-12):
-        raise _bad(key, dx_m, f"too coarse for wavelength_min_m={wavelength_min_m:g}: need "
-                              f"<= wavelength_min_m/{MIN_POINTS_PER_WAVELENGTH} = {limit:g} m")
-    return dx
 
 
 # --- spectra --------------------------------------------------------------------------
@@ -323,8 +258,12 @@ def synthesize(spec: IrregularitySpec, length_m: float, dx_m: float | None,
     """
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    dx = _check_dx(spec.dx_m if dx_m is None else dx_m, spec.wavelength_min_m, key="dx_m")
-    length = _number("length_m", length_m)
+    dx = _positive("dx_m", spec.dx_m if dx_m is None else dx_m)
+    limit = spec.wavelength_min_m / MIN_POINTS_PER_WAVELENGTH
+    if dx > limit * (1 + 1e-12):
+        raise config_error("dx_m", dx, f"too coarse for wavelength_min_m={spec.wavelength_min_m:g}: need "
+                                       f"<= wavelength_min_m/{MIN_POINTS_PER_WAVELENGTH} = {limit:g} m")
+    length = _positive("length_m", length_m)
     n = int(math.floor(length / dx + 1e-9)) + 1
     x = dx * np.arange(n, dtype=float)
     if not spec.active:
@@ -350,14 +289,14 @@ def synthesize(spec: IrregularitySpec, length_m: float, dx_m: float | None,
 def max_excitation_frequency_hz(spec: IrregularitySpec, speed_ms: float) -> float:
     """Highest temporal frequency [Hz] the profile excites at speed v: v / wavelength_min_m
     (0 if the profile is identically zero)."""
-    v = _number("speed_ms", speed_ms)
+    v = _positive("speed_ms", speed_ms)
     return v / spec.wavelength_min_m if spec.active else 0.0
 
 
 def check_excitation(spec: IrregularitySpec, speed_ms: float, required_hz: float) -> None:
     """Raise ValueError unless v / wavelength_min_m exceeds ``required_hz`` (e.g. the
     highest subgrade frequency of the run)."""
-    req = _number("required_hz", required_hz)
+    req = _positive("required_hz", required_hz)
     f_max = max_excitation_frequency_hz(spec, speed_ms)
     if not spec.active:
         raise ValueError(f"irregularity.spectrum='none' with roughness disabled excites "

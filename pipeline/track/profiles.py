@@ -29,7 +29,7 @@ Kinds (``profile.kind``), one config file each in ``conf/profile/``:
 
 Soil stiffness: ``soil.measure`` chooses whether the soil ranges give Young's modulus
 (``e_su_pa``) or the P-wave velocity (``c_p_ms``, converted to E with the local density and
-Poisson's ratio, :func:`pipeline.modeling.youngs_modulus_from_p_wave`). Local perturbations
+Poisson's ratio, :func:`pipeline.physics.modeling.youngs_modulus_from_p_wave`). Local perturbations
 (random field, soft spots, structure) always act on E.
 
 Frequency band: the soil of the homogeneous base (or of each piecewise section) is drawn
@@ -49,7 +49,9 @@ The factors are exactly 1 away from the defects. The sleeper-spacing modulation 
 not part of the profile (the simulator adds it).
 
 Ranges: ``{min, max}`` drawn uniformly per run, or ``{min, max, dist: loguniform}``; a
-plain number is a fixed value. Counts are integer ranges, inclusive. Randomness: the
+plain number is a fixed value. Counts are integer ranges, inclusive. The config schema is
+:class:`pipeline.track.profile_spec.ProfileSpec`; :func:`sample_profile` takes a validated
+instance. Randomness: the
 generator passed in spawns one independent child stream per component (soil, piecewise,
 field, soft spots, structure, fouled ballast, hanging sleepers), so the same seed gives
 identical arrays and switching one component on or off does not change the others' draws.
@@ -58,44 +60,31 @@ identical arrays and switching one component on or off does not change the other
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from pipeline.physics.parameters import config_error, to_plain
-from pipeline.physics.modeling import (
-    check_poisson,
-    check_positive,
-    layer_frequency,
-    p_wave_velocity,
-    youngs_modulus_from_p_wave,
-)
+from pipeline.config.checks import config_error
+from pipeline.physics.modeling import (check_poisson, check_positive, layer_frequency, p_wave_velocity,
+                                       youngs_modulus_from_p_wave)
+from pipeline.track.fields import bump, gaussian_field, lognormal_field, smoothstep
+from pipeline.track.profile_spec import KINDS, ProfileSpec, SoilSpec
 
 __all__ = [
     "KINDS",
     "SupportProfile",
     "sample_profile",
-    "validate_profile_config",
+    "draw",
     "lognormal_field",
     "gaussian_field",
     "smoothstep",
     "bump",
 ]
 
-KINDS = ("homogeneous", "piecewise", "soft_spots", "random_field", "transition", "mixed")
-SOIL_MEASURES = ("e_su_pa", "c_p_ms")
-_BLOCK_OF_KIND = {
-    "piecewise": "piecewise",
-    "soft_spots": "soft_spots",
-    "random_field": "random_field",
-    "transition": "structure",
-}
-_OVERLAY_BLOCKS = ("piecewise", "random_field", "soft_spots", "structure")
-_TOP_KEYS = {"kind", "soil", "f1_band_hz", "f1_limits_hz", "nuisance", *_OVERLAY_BLOCKS}
 _MAX_SOIL_TRIES = 200  # batches of _SOIL_BATCH candidates in the f1-band rejection
 _SOIL_BATCH = 64
+_PROFILE_QUANTITIES = ("e_su_pa", "c_p_ms", "h_su_m", "rho_su_kgm3", "f1_hz")
 
 
 # --- result -----------------------------------------------------------------------------
@@ -143,599 +132,300 @@ class SupportProfile:
         }
 
 
-# --- small shape functions --------------------------------------------------------------
+# --- drawing a spread ---------------------------------------------------------------------
 
-def smoothstep(u):
-    """Raised-cosine step: 0 for u <= 0, 1 for u >= 1, (1 - cos(pi u)) / 2 between (C1)."""
-    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-    return 0.5 * (1.0 - np.cos(np.pi * u))
+def draw(value: Any, rng: np.random.Generator, size=None, integer: bool = False):
+    """One draw (or ``size`` draws) of a validated spread: a fixed number or ``{min, max[, dist]}``.
 
-
-def bump(x, start, end, taper):
-    """0 outside [start, end], 1 on [start + taper, end - taper], raised-cosine tapers."""
-    x = np.asarray(x, dtype=float)
-    if taper <= 0.0:
-        return ((x >= start) & (x <= end)).astype(float)
-    return smoothstep((x - start) / taper) * smoothstep((end - x) / taper)
-
-
-# --- random fields ----------------------------------------------------------------------
-
-def _correlation(lag, corr_len, covariance):
-    if covariance == "exponential":
-        return np.exp(-np.abs(lag) / corr_len)
-    return np.exp(-((lag / corr_len) ** 2))
-
-
-def gaussian_field(n, dx_m, correlation_length_m, covariance, rng):
-    """Zero-mean, unit-variance stationary Gaussian field on n points spaced dx_m.
-
-    Circulant embedding: the correlation is embedded in a periodic sequence of length
-    m >= 2 (n - 1) (and >= 10 correlation lengths), whose FFT gives the eigenvalues
-    (small negative ones, possible for the Gaussian covariance, are clipped to 0).
+    A fixed number is drawn too (uniform on [v, v]) so that fixing a value does not shift
+    the random stream of the draws after it.
     """
-    if n == 1:
-        return rng.standard_normal(1)
-    half = max(n - 1, int(math.ceil(5.0 * correlation_length_m / dx_m)), 8)
-    m = 1 << int(math.ceil(math.log2(2 * half)))
-    k = np.arange(m)
-    lag = np.minimum(k, m - k) * dx_m
-    eig = np.fft.fft(_correlation(lag, correlation_length_m, covariance)).real
-    eig = np.clip(eig, 0.0, None)
-    z = rng.standard_normal(m) + 1j * rng.standard_normal(m)
-    y = np.fft.fft(np.sqrt(eig / m) * z)
-    return y.real[:n]
-
-
-def lognormal_field(n, dx_m, cov, correlation_length_m, covariance, rng, mean_preserving=True):
-    """Log-normal multiplicative field F with coefficient of variation ``cov``.
-
-    ln F = mu + sigma g, sigma^2 = ln(1 + cov^2), mu = -sigma^2/2 (E[F] = 1) when
-    ``mean_preserving`` else 0 (median 1). Returns (F, mu, sigma).
-    """
-    sigma = math.sqrt(math.log1p(cov**2))
-    mu = -0.5 * sigma**2 if mean_preserving else 0.0
-    g = gaussian_field(n, dx_m, correlation_length_m, covariance, rng)
-    return np.exp(mu + sigma * g), mu, sigma
-
-
-# --- config parsing and validation ------------------------------------------------------
-
-@dataclass(frozen=True)
-class _Range:
-    key: str
-    lo: float
-    hi: float
-    dist: str = "uniform"
-    integer: bool = False
-
-    def draw(self, rng, size=None):
-        if self.integer:
-            return rng.integers(int(self.lo), int(self.hi) + 1, size=size)
-        if self.dist == "loguniform":
-            return np.exp(rng.uniform(math.log(self.lo), math.log(self.hi), size=size))
-        return rng.uniform(self.lo, self.hi, size=size)
-
-
-def _fail(key, value, allowed):
-    raise config_error(f"profile.{key}", value, allowed)
-
-
-def _mapping(block, key, allowed_keys, required=()):
-    if not isinstance(block, Mapping):
-        _fail(key, block, "must be a mapping")
-    for k in block:
-        if k not in allowed_keys:
-            _fail(f"{key}.{k}", block[k], f"unknown key; allowed keys of {key}: {sorted(allowed_keys)}")
-    for k in required:
-        if k not in block or block[k] is None:
-            _fail(f"{key}.{k}", None, "required key is missing")
-    return block
-
-
-def _number(value, key, *, lo=0.0, hi=math.inf, lo_open=True, hi_open=False, integer=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        _fail(key, value, "must be a number")
-    v = float(value)
-    if not math.isfinite(v):
-        _fail(key, value, "must be finite")
-    if integer and v != int(v):
-        _fail(key, value, "must be an integer")
-    ok = (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-    if not ok:
-        allowed = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-        _fail(key, value, f"must lie in {allowed}")
-    return v
-
-
-def _range(spec, key, *, lo=0.0, hi=math.inf, lo_open=True, hi_open=False, integer=False):
-    """Parse a range ``{min, max[, dist]}`` or a fixed number into a :class:`_Range`."""
-    if spec is None:
-        _fail(key, spec, "required (a number or {min, max})")
-    kw = dict(lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open, integer=integer)
-    if isinstance(spec, Mapping):
-        allowed = {"min", "max"} if integer else {"min", "max", "dist"}
-        _mapping(spec, key, allowed, required=("min", "max"))
-        vmin = _number(spec["min"], f"{key}.min", **kw)
-        vmax = _number(spec["max"], f"{key}.max", **kw)
-        if vmin > vmax:
-            _fail(f"{key}.min", spec["min"], f"must be <= {key}.max = {spec['max']!r}")
-        dist = spec.get("dist", "uniform")
-        if dist not in ("uniform", "loguniform"):
-            _fail(f"{key}.dist", dist, "must be 'uniform' or 'loguniform'")
-        if dist == "loguniform" and vmin <= 0.0:
-            _fail(f"{key}.min", spec["min"], "must be > 0 for dist 'loguniform'")
-        return _Range(key, vmin, vmax, dist, integer)
-    v = _number(spec, key, **kw)
-    return _Range(key, v, v, "uniform", integer)
-
-
-def _check_len(rng_: _Range, what: str, limit: float | None, limit_text: str):
-    if limit is not None and rng_.hi > limit * (1.0 + 1e-12):
-        _fail(f"{rng_.key}.max" if rng_.lo != rng_.hi else rng_.key, rng_.hi,
-              f"{what} must not exceed {limit_text} = {limit:g} m")
-
-
-def _parse_soil(block):
-    key = "soil"
-    allowed = {"measure", "e_su_pa", "c_p_ms", "h_su_m", "rho_su_kgm3"}
-    _mapping(block, key, allowed, required=("h_su_m", "rho_su_kgm3"))
-    measure = block.get("measure", "e_su_pa")
-    if measure not in SOIL_MEASURES:
-        _fail(f"{key}.measure", measure, f"must be one of {list(SOIL_MEASURES)}")
-    if block.get(measure) is None:
-        _fail(f"{key}.{measure}", None, f"required when soil.measure = {measure!r}")
-    return {
-        "measure": measure,
-        "stiffness": _range(block[measure], f"{key}.{measure}"),
-        "h": _range(block["h_su_m"], f"{key}.h_su_m"),
-        "rho": _range(block["rho_su_kgm3"], f"{key}.rho_su_kgm3"),
-    }
-
-
-def _parse_band(spec, key):
-    if spec is None:
-        return None
-    _mapping(spec, key, {"min", "max"}, required=("min", "max"))
-    lo = _number(spec["min"], f"{key}.min")
-    hi = _number(spec["max"], f"{key}.max")
-    if lo >= hi:
-        _fail(f"{key}.min", spec["min"], f"must be < {key}.max = {spec['max']!r}")
-    return (lo, hi)
-
-
-def _soil_f1_span(soil, nu):
-    """(min, max) of f1 over the soil box (f1 is monotone in every soil variable)."""
-    s, h, r = soil["stiffness"], soil["h"], soil["rho"]
-    corners = np.array(np.meshgrid([s.lo, s.hi], [h.lo, h.hi], [r.lo, r.hi])).reshape(3, -1)
-    if soil["measure"] == "e_su_pa":
-        c_p = p_wave_velocity(corners[0], corners[2], nu)
+    if isinstance(value, dict):
+        lo, hi, dist = float(value["min"]), float(value["max"]), value.get("dist", "uniform")
     else:
-        c_p = corners[0]
-    f1 = c_p / (4.0 * corners[1])
-    return float(f1.min()), float(f1.max())
+        lo = hi = float(value)
+        dist = "uniform"
+    if integer:
+        return rng.integers(int(lo), int(hi) + 1, size=size)
+    if dist == "loguniform":
+        return np.exp(rng.uniform(math.log(lo), math.log(hi), size=size))
+    return rng.uniform(lo, hi, size=size)
 
 
-def _parse(cfg, length_m=None, dx_m=None, poisson_ratio=0.3) -> dict:
-    cfg = to_plain(cfg)
-    if not isinstance(cfg, Mapping):
-        raise ValueError(f"profile config must be a mapping ({type(cfg).__name__} given)")
-    nu = float(check_poisson(poisson_ratio))
-    if length_m is not None:
-        length_m = float(check_positive("length_m", length_m))
-    if dx_m is not None:
-        dx_m = float(check_positive("dx_m", dx_m))
-        if length_m is not None and dx_m > length_m:
-            raise ValueError(f"dx_m must be <= length_m = {length_m:g} m ({dx_m:g} given)")
-    for k in cfg:
-        if k not in _TOP_KEYS:
-            _fail(k, cfg[k], f"unknown key; allowed keys of profile: {sorted(_TOP_KEYS)}")
-    kind = cfg.get("kind")
-    if kind not in KINDS:
-        _fail("kind", kind, f"must be one of {list(KINDS)}")
-    spec: dict[str, Any] = {"kind": kind, "nu": nu, "length_m": length_m}
-    if "soil" not in cfg:
-        _fail("soil", None, "required block is missing")
-    spec["soil"] = _parse_soil(cfg["soil"])
-    spec["f1_band"] = _parse_band(cfg.get("f1_band_hz"), "f1_band_hz")
-    spec["f1_limits"] = _parse_band(cfg.get("f1_limits_hz"), "f1_limits_hz")
-    if spec["f1_band"] is not None:
-        lo, hi = _soil_f1_span(spec["soil"], nu)
-        b_lo, b_hi = spec["f1_band"]
-        if hi < b_lo or lo > b_hi:
-            _fail("f1_band_hz", cfg["f1_band_hz"],
-                  f"the soil ranges give f1 = c_p/(4 h) in [{lo:.3g}, {hi:.3g}] Hz only, "
-                  "which does not meet the band")
-
-    # which overlay blocks this kind uses
-    if kind == "mixed":
-        used = [b for b in _OVERLAY_BLOCKS if cfg.get(b) is not None]
-    elif kind in _BLOCK_OF_KIND:
-        used = [_BLOCK_OF_KIND[kind]]
-    else:
-        used = []
-    for b in _OVERLAY_BLOCKS:
-        if cfg.get(b) is not None and b not in used:
-            owner = [k for k, v in _BLOCK_OF_KIND.items() if v == b][0]
-            _fail(b, "<block>", f"block '{b}' is used only with kind '{owner}' or 'mixed' "
-                  f"(kind is '{kind}')")
-        if b in used and cfg.get(b) is None:
-            _fail(b, None, f"required block for kind '{kind}' is missing")
-
-    length_text = "the track length_m"
-    if "piecewise" in used:
-        spec["piecewise"] = _parse_piecewise(cfg["piecewise"], length_m)
-    if "random_field" in used:
-        spec["random_field"] = _parse_random_field(cfg["random_field"])
-    if "soft_spots" in used:
-        spec["soft_spots"] = _parse_soft_spots(cfg["soft_spots"], length_m, length_text)
-    if "structure" in used:
-        spec["structure"] = _parse_structure(cfg["structure"], length_m)
-    spec["nuisance"] = _parse_nuisance(cfg.get("nuisance"), length_m)
-    return spec
+def _highest(value: Any) -> int:
+    return int(value["max"]) if isinstance(value, dict) else int(value)
 
 
-def _parse_piecewise(block, length_m):
-    key = "piecewise"
-    _mapping(block, key, {"n_sections", "min_section_length_m", "transition_length_m"},
-             required=("n_sections", "min_section_length_m", "transition_length_m"))
-    n = _range(block["n_sections"], f"{key}.n_sections", lo=1, lo_open=False, integer=True)
-    min_len = _number(block["min_section_length_m"], f"{key}.min_section_length_m")
-    trans = _range(block["transition_length_m"], f"{key}.transition_length_m")
-    if trans.hi > min_len:
-        _fail(trans.key + (".max" if trans.lo != trans.hi else ""), trans.hi,
-              f"transitions must not exceed min_section_length_m = {min_len:g} m "
-              "(neighbouring ramps would overlap)")
-    if length_m is not None:
-        _check_len(trans, "a transition", length_m, "the track length_m")
-        if n.hi * min_len > length_m:
-            _fail(f"{key}.n_sections" + (".max" if n.lo != n.hi else ""), int(n.hi),
-                  f"n_sections x min_section_length_m = {n.hi * min_len:g} m must fit in "
-                  f"length_m = {length_m:g} m")
-    return {"n": n, "min_len": min_len, "trans": trans}
+# --- base soil ------------------------------------------------------------------------------
+
+@dataclass
+class _Soils:
+    """n drawn soils: Young's modulus [Pa], height [m], density [kg/m^3]."""
+
+    e_su_pa: np.ndarray
+    h_su_m: np.ndarray
+    rho_su_kgm3: np.ndarray
+
+    def scalars(self, prefix: str, i: int, poisson_ratio: float) -> dict[str, float]:
+        e, h, rho = float(self.e_su_pa[i]), float(self.h_su_m[i]), float(self.rho_su_kgm3[i])
+        c_p = float(p_wave_velocity(e, rho, poisson_ratio))
+        return {f"{prefix}_e_su_pa": e, f"{prefix}_c_p_ms": c_p, f"{prefix}_h_su_m": h,
+                f"{prefix}_rho_su_kgm3": rho, f"{prefix}_f1_hz": c_p / (4.0 * h)}
 
 
-def _parse_random_field(block):
-    key = "random_field"
-    _mapping(block, key, {"cov", "correlation_length_m", "covariance", "mean_preserving"},
-             required=("cov", "correlation_length_m"))
-    cov = _range(block["cov"], f"{key}.cov", lo=0.0, lo_open=False)
-    corr = _range(block["correlation_length_m"], f"{key}.correlation_length_m")
-    covariance = block.get("covariance", "exponential")
-    if covariance not in ("exponential", "gaussian"):
-        _fail(f"{key}.covariance", covariance, "must be 'exponential' or 'gaussian'")
-    mp = block.get("mean_preserving", True)
-    if not isinstance(mp, bool):
-        _fail(f"{key}.mean_preserving", mp, "must be true or false")
-    return {"cov": cov, "corr": corr, "covariance": covariance, "mean_preserving": mp}
+def _youngs_modulus(soil: SoilSpec, stiffness, rho, poisson_ratio):
+    if soil.measure == "e_su_pa":
+        return np.asarray(stiffness, dtype=float)
+    return youngs_modulus_from_p_wave(stiffness, rho, poisson_ratio)
 
 
-def _parse_soft_spots(block, length_m, length_text):
-    key = "soft_spots"
-    _mapping(block, key, {"count", "length_m", "depth", "plateau_fraction"},
-             required=("count", "length_m", "depth"))
-    count = _range(block["count"], f"{key}.count", lo=0, lo_open=False, integer=True)
-    length = _range(block["length_m"], f"{key}.length_m")
-    depth = _range(block["depth"], f"{key}.depth", lo=0.0, hi=1.0, hi_open=True)
-    plateau = _range(block.get("plateau_fraction", 0.0), f"{key}.plateau_fraction",
-                     lo=0.0, hi=1.0, lo_open=False, hi_open=True)
-    _check_len(length, "a soft spot", length_m, length_text)
-    return {"count": count, "length": length, "depth": depth, "plateau": plateau}
-
-
-def _parse_structure(block, length_m):
-    key = "structure"
-    _mapping(block, key, {"type", "length_m", "approach_length_m", "e_su_pa", "e_factor",
-                          "h_su_m", "rho_su_kgm3"},
-             required=("length_m", "approach_length_m"))
-    stype = block.get("type", "bridge")
-    if not isinstance(stype, str):
-        _fail(f"{key}.type", stype, "must be a string label, e.g. 'bridge' or 'culvert'")
-    has_e, has_f = block.get("e_su_pa") is not None, block.get("e_factor") is not None
-    if has_e == has_f:
-        _fail(f"{key}.e_su_pa", block.get("e_su_pa"),
-              "give exactly one of structure.e_su_pa (absolute) or structure.e_factor")
-    out = {
-        "type": stype,
-        "length": _range(block["length_m"], f"{key}.length_m"),
-        "approach": _range(block["approach_length_m"], f"{key}.approach_length_m"),
-        "e": _range(block["e_su_pa"], f"{key}.e_su_pa") if has_e else None,
-        "e_factor": _range(block["e_factor"], f"{key}.e_factor") if has_f else None,
-        "h": _range(block["h_su_m"], f"{key}.h_su_m") if block.get("h_su_m") is not None else None,
-        "rho": (_range(block["rho_su_kgm3"], f"{key}.rho_su_kgm3")
-                if block.get("rho_su_kgm3") is not None else None),
-    }
-    if length_m is not None:
-        _check_len(out["approach"], "an approach transition", length_m, "the track length_m")
-        total = out["length"].hi + 2.0 * out["approach"].hi
-        if total > length_m:
-            _fail(f"{key}.length_m", block["length_m"],
-                  f"structure length + 2 x approach_length_m = {total:g} m must fit in "
-                  f"length_m = {length_m:g} m")
-    return out
-
-
-def _parse_nuisance(block, length_m):
-    out = {"fouled": None, "hanging": None}
-    if block is None:
-        return out
-    key = "nuisance"
-    _mapping(block, key, {"fouled_ballast", "hanging_sleepers"})
-    fb = block.get("fouled_ballast")
-    if fb is not None:
-        k = f"{key}.fouled_ballast"
-        _mapping(fb, k, {"count", "length_m", "k_ba_factor", "taper_m"},
-                 required=("count", "length_m", "k_ba_factor"))
-        length = _range(fb["length_m"], f"{k}.length_m")
-        taper = _number(fb.get("taper_m", 1.0), f"{k}.taper_m", lo_open=False)
-        if 2.0 * taper > length.lo:
-            _fail(f"{k}.taper_m", fb.get("taper_m", 1.0),
-                  f"2 x taper_m must be <= length_m.min = {length.lo:g} m")
-        _check_len(length, "a fouled zone", length_m, "the track length_m")
-        out["fouled"] = {
-            "count": _range(fb["count"], f"{k}.count", lo=0, lo_open=False, integer=True),
-            "length": length,
-            "factor": _range(fb["k_ba_factor"], f"{k}.k_ba_factor"),
-            "taper": taper,
-        }
-    hs = block.get("hanging_sleepers")
-    if hs is not None:
-        k = f"{key}.hanging_sleepers"
-        _mapping(hs, k, {"count", "n_sleepers", "k_sl_factor", "sleeper_spacing_m", "taper_m"},
-                 required=("count", "n_sleepers", "k_sl_factor"))
-        spacing = _number(hs.get("sleeper_spacing_m", 0.5), f"{k}.sleeper_spacing_m")
-        taper = _number(hs.get("taper_m", 0.25), f"{k}.taper_m", lo_open=False)
-        n_sl = _range(hs["n_sleepers"], f"{k}.n_sleepers", lo=1, lo_open=False, integer=True)
-        if length_m is not None and n_sl.hi * spacing + 2.0 * taper > length_m:
-            _fail(f"{k}.n_sleepers", hs["n_sleepers"],
-                  f"n_sleepers x sleeper_spacing_m + 2 x taper_m must fit in length_m = "
-                  f"{length_m:g} m")
-        out["hanging"] = {
-            "count": _range(hs["count"], f"{k}.count", lo=0, lo_open=False, integer=True),
-            "n_sleepers": n_sl,
-            "factor": _range(hs["k_sl_factor"], f"{k}.k_sl_factor", hi=1.0),
-            "spacing": spacing,
-            "taper": taper,
-        }
-    return out
-
-
-def validate_profile_config(cfg, length_m: float | None = None, dx_m: float | None = None,
-                            poisson_ratio: float = 0.3) -> None:
-    """Check a ``profile`` config (DictConfig or dict) completely, before any sampling.
-
-    Raises ``ValueError`` naming the key (``profile.<path>``), the given value and what is
-    allowed. With ``length_m`` the length-dependent checks (transitions, structures, soft
-    spots longer than the track) run too.
-    """
-    _parse(cfg, length_m, dx_m, poisson_ratio)
-
-
-# --- sampling ---------------------------------------------------------------------------
-
-def _e_from_measure(measure, value, rho, nu):
-    if measure == "e_su_pa":
-        return np.asarray(value, dtype=float)
-    return youngs_modulus_from_p_wave(value, rho, nu)
-
-
-def _draw_soils(soil, band, nu, rng, n):
-    """n soils (arrays of E, h, rho, raw stiffness measure) with f1 inside ``band``."""
-    out = {"e": [], "h": [], "rho": [], "s": []}
+def draw_soils(soil: SoilSpec, band, poisson_ratio: float, rng: np.random.Generator, n: int) -> _Soils:
+    """n soils with f1 inside ``band`` (a BandSpec or None), by rejection in batches."""
+    parts: dict[str, list[np.ndarray]] = {"e": [], "h": [], "rho": []}
     got = 0
     for _ in range(_MAX_SOIL_TRIES):
-        s = soil["stiffness"].draw(rng, _SOIL_BATCH)
-        h = soil["h"].draw(rng, _SOIL_BATCH)
-        rho = soil["rho"].draw(rng, _SOIL_BATCH)
-        e = _e_from_measure(soil["measure"], s, rho, nu)
+        stiffness = draw(getattr(soil, soil.measure), rng, _SOIL_BATCH)
+        height = draw(soil.h_su_m, rng, _SOIL_BATCH)
+        density = draw(soil.rho_su_kgm3, rng, _SOIL_BATCH)
+        youngs = _youngs_modulus(soil, stiffness, density, poisson_ratio)
         if band is not None:
-            f1 = p_wave_velocity(e, rho, nu) / (4.0 * h)
-            ok = (f1 >= band[0]) & (f1 <= band[1])
+            f1 = p_wave_velocity(youngs, density, poisson_ratio) / (4.0 * height)
+            ok = (f1 >= band.min) & (f1 <= band.max)
         else:
             ok = np.ones(_SOIL_BATCH, dtype=bool)
         take = np.flatnonzero(ok)[: n - got]
-        for name, arr in (("e", e), ("h", h), ("rho", rho), ("s", s)):
-            out[name].append(arr[take])
+        for name, values in (("e", youngs), ("h", height), ("rho", density)):
+            parts[name].append(values[take])
         got += take.size
         if got == n:
-            return {k: np.concatenate(v) for k, v in out.items()}
-    raise ValueError(
-        f"profile.f1_band_hz = {list(band)!r}: fewer than 1 in "
-        f"{_MAX_SOIL_TRIES * _SOIL_BATCH // max(n, 1)} soil draws land in the band; "
-        "narrow the soil ranges or widen the band"
-    )
+            return _Soils(*(np.concatenate(parts[k]) for k in ("e", "h", "rho")))
+    raise config_error(
+        "profile.f1_band_hz", [band.min, band.max],
+        f"fewer than 1 in {_MAX_SOIL_TRIES * _SOIL_BATCH // max(n, 1)} soil draws land in the band; "
+        "narrow the soil ranges or widen the band")
 
 
-def _set_base_scalars(sc, prefix, soils, i, nu):
-    e, h, rho = soils["e"][i], soils["h"][i], soils["rho"][i]
-    c_p = float(p_wave_velocity(e, rho, nu))
-    sc[f"{prefix}_e_su_pa"] = float(e)
-    sc[f"{prefix}_c_p_ms"] = c_p
-    sc[f"{prefix}_h_su_m"] = float(h)
-    sc[f"{prefix}_rho_su_kgm3"] = float(rho)
-    sc[f"{prefix}_f1_hz"] = c_p / (4.0 * float(h))
+def homogeneous_soil(spec: ProfileSpec, n_points: int, poisson_ratio: float, rng, scalars: dict):
+    """One soil for the whole track: constant (E, h, rho) arrays."""
+    soils = draw_soils(spec.soil, spec.f1_band_hz, poisson_ratio, rng, 1)
+    scalars.update(soils.scalars("base", 0, poisson_ratio))
+    return (np.full(n_points, soils.e_su_pa[0]), np.full(n_points, soils.h_su_m[0]),
+            np.full(n_points, soils.rho_su_kgm3[0]))
 
 
-def _piecewise_base(spec, x, length, soils_rng, pw_rng, sc):
-    pw, nu = spec["piecewise"], spec["nu"]
-    n = int(pw["n"].draw(pw_rng))
-    free = length - n * pw["min_len"]
-    lengths = pw["min_len"] + free * pw_rng.dirichlet(np.ones(n))
+def piecewise_soil(spec: ProfileSpec, x: np.ndarray, poisson_ratio: float, soil_rng, section_rng, scalars: dict):
+    """Sections of random length, each with its own soil, joined by raised-cosine ramps
+    centred on the boundaries (E in log E, h and rho linearly)."""
+    block, length = spec.piecewise, float(x[-1])
+    n = int(draw(block.n_sections, section_rng, integer=True))
+    free = length - n * block.min_section_length_m
+    lengths = block.min_section_length_m + free * section_rng.dirichlet(np.ones(n))
     bounds = np.cumsum(lengths)[:-1]
-    trans = np.atleast_1d(pw["trans"].draw(pw_rng, n - 1)) if n > 1 else np.zeros(0)
-    soils = _draw_soils(spec["soil"], spec["f1_band"], nu, soils_rng, n)
-    log_e = np.full_like(x, math.log(soils["e"][0]))
-    h = np.full_like(x, soils["h"][0])
-    rho = np.full_like(x, soils["rho"][0])
-    for i, (b, t) in enumerate(zip(bounds, trans)):
-        w = smoothstep((x - (b - 0.5 * t)) / t) if t > 0 else (x >= b).astype(float)
-        log_e += (math.log(soils["e"][i + 1]) - math.log(soils["e"][i])) * w
-        h += (soils["h"][i + 1] - soils["h"][i]) * w
-        rho += (soils["rho"][i + 1] - soils["rho"][i]) * w
-    sc["n_sections"] = float(n)
+    ramps = np.atleast_1d(draw(block.transition_length_m, section_rng, n - 1)) if n > 1 else np.zeros(0)
+    soils = draw_soils(spec.soil, spec.f1_band_hz, poisson_ratio, soil_rng, n)
+    log_e = np.full_like(x, math.log(soils.e_su_pa[0]))
+    height = np.full_like(x, soils.h_su_m[0])
+    density = np.full_like(x, soils.rho_su_kgm3[0])
+    for i, (boundary, ramp) in enumerate(zip(bounds, ramps)):
+        w = smoothstep((x - (boundary - 0.5 * ramp)) / ramp) if ramp > 0 else (x >= boundary).astype(float)
+        log_e += (math.log(soils.e_su_pa[i + 1]) - math.log(soils.e_su_pa[i])) * w
+        height += (soils.h_su_m[i + 1] - soils.h_su_m[i]) * w
+        density += (soils.rho_su_kgm3[i + 1] - soils.rho_su_kgm3[i]) * w
+    scalars["n_sections"] = float(n)
     starts = np.concatenate([[0.0], bounds])
-    for i in range(int(pw["n"].hi)):
+    for i in range(_highest(block.n_sections)):
         prefix = f"section_{i + 1}"
         if i < n:
-            _set_base_scalars(sc, prefix, soils, i, nu)
+            scalars.update(soils.scalars(prefix, i, poisson_ratio))
         else:
-            for q in ("e_su_pa", "c_p_ms", "h_su_m", "rho_su_kgm3", "f1_hz"):
-                sc[f"{prefix}_{q}"] = math.nan
-        sc[f"{prefix}_start_m"] = float(starts[i]) if i < n else math.nan
+            scalars.update({f"{prefix}_{q}": math.nan for q in _PROFILE_QUANTITIES})
+        scalars[f"{prefix}_start_m"] = float(starts[i]) if i < n else math.nan
         if i >= 1:
-            sc[f"{prefix}_transition_length_m"] = float(trans[i - 1]) if i < n else math.nan
-    return np.exp(log_e), h, rho
+            scalars[f"{prefix}_transition_length_m"] = float(ramps[i - 1]) if i < n else math.nan
+    return np.exp(log_e), height, density
 
 
-def sample_profile(cfg, length_m: float, dx_m: float, rng: np.random.Generator,
+# --- overlays on E ----------------------------------------------------------------------------
+
+def random_field_factor(spec: ProfileSpec, n_points: int, dx_m: float, rng, scalars: dict) -> np.ndarray:
+    """Log-normal multiplicative field on E (mean- or median-preserving)."""
+    block = spec.random_field
+    cov = float(draw(block.cov, rng))
+    correlation_m = float(draw(block.correlation_length_m, rng))
+    factor, mu, sigma = lognormal_field(n_points, dx_m, cov, correlation_m, block.covariance, rng,
+                                        block.mean_preserving)
+    scalars.update(random_field_cov=cov, random_field_correlation_length_m=correlation_m,
+                   random_field_log_mean=mu, random_field_log_std=sigma)
+    return factor
+
+
+def soft_spot_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict) -> np.ndarray:
+    """Product of the local losses 1 - depth w(x) of the sampled soft spots."""
+    block, length = spec.soft_spots, float(x[-1])
+    n = int(draw(block.count, rng, integer=True))
+    factor = np.ones_like(x)
+    scalars["n_soft_spots"] = float(n)
+    depths = []
+    for i in range(_highest(block.count)):
+        if i < n:
+            spot_m = float(draw(block.length_m, rng))
+            depth = float(draw(block.depth, rng))
+            plateau = float(draw(block.plateau_fraction, rng))
+            centre = float(rng.uniform(0.5 * spot_m, length - 0.5 * spot_m))
+            factor *= 1.0 - depth * bump(x, centre - 0.5 * spot_m, centre + 0.5 * spot_m,
+                                         0.5 * (1.0 - plateau) * spot_m)
+            depths.append(depth)
+        else:
+            centre = spot_m = depth = plateau = math.nan
+        scalars[f"soft_spot_{i + 1}_x_m"] = centre
+        scalars[f"soft_spot_{i + 1}_length_m"] = spot_m
+        scalars[f"soft_spot_{i + 1}_depth"] = depth
+        scalars[f"soft_spot_{i + 1}_plateau_fraction"] = plateau
+    scalars["soft_spot_depth"] = max(depths) if depths else 0.0
+    return factor
+
+
+def apply_structure(spec: ProfileSpec, x, e_su_pa, h_su_m, rho_su_kgm3, e_base_pa, poisson_ratio, rng,
+                    scalars: dict):
+    """One stiff structure with approach transitions; returns (E, h, rho, weight), where the
+    weight is 1 on the structure, ramps over the approaches and is 0 elsewhere."""
+    block, length = spec.structure, float(x[-1])
+    structure_m = float(draw(block.length_m, rng))
+    approach_m = float(draw(block.approach_length_m, rng))
+    start = float(rng.uniform(approach_m, length - structure_m - approach_m))
+    weight = bump(x, start - approach_m, start + structure_m + approach_m, approach_m)
+    i_mid = int(np.argmin(np.abs(x - (start + 0.5 * structure_m))))
+    if block.e_su_pa is not None:
+        e_structure = float(draw(block.e_su_pa, rng))
+        scalars["structure_e_factor"] = e_structure / float(e_base_pa[i_mid])
+    else:
+        factor = float(draw(block.e_factor, rng))
+        e_structure = factor * float(e_base_pa[i_mid])
+        scalars["structure_e_factor"] = factor
+    e_su_pa = np.exp((1.0 - weight) * np.log(e_su_pa) + weight * math.log(e_structure))
+    if block.h_su_m is not None:
+        h_structure = float(draw(block.h_su_m, rng))
+        h_su_m = (1.0 - weight) * h_su_m + weight * h_structure
+    else:
+        h_structure = float(h_su_m[i_mid])
+    if block.rho_su_kgm3 is not None:
+        rho_structure = float(draw(block.rho_su_kgm3, rng))
+        rho_su_kgm3 = (1.0 - weight) * rho_su_kgm3 + weight * rho_structure
+    else:
+        rho_structure = float(rho_su_kgm3[i_mid])
+    f1_structure = float(p_wave_velocity(e_structure, rho_structure, poisson_ratio)) / (4.0 * h_structure)
+    scalars.update(structure_start_m=start, structure_length_m=structure_m, structure_approach_length_m=approach_m,
+                   structure_e_su_pa=e_structure, structure_h_su_m=h_structure,
+                   structure_rho_su_kgm3=rho_structure, structure_f1_hz=f1_structure)
+    return e_su_pa, h_su_m, rho_su_kgm3, weight
+
+
+def clip_to_f1_limits(spec: ProfileSpec, e_su_pa, h_su_m, rho_su_kgm3, structure_weight, poisson_ratio,
+                      scalars: dict) -> np.ndarray:
+    """E clipped so that the local f1 stays in ``f1_limits_hz`` outside structures."""
+    clipped = np.zeros(e_su_pa.size, dtype=bool)
+    if spec.f1_limits_hz is not None:
+        e_lo = youngs_modulus_from_p_wave(4.0 * h_su_m * spec.f1_limits_hz.min, rho_su_kgm3, poisson_ratio)
+        e_hi = youngs_modulus_from_p_wave(4.0 * h_su_m * spec.f1_limits_hz.max, rho_su_kgm3, poisson_ratio)
+        free = structure_weight == 0.0
+        clipped = free & ((e_su_pa < e_lo) | (e_su_pa > e_hi))
+        e_su_pa = np.where(free, np.clip(e_su_pa, e_lo, e_hi), e_su_pa)
+    scalars["f1_clipped_fraction"] = float(clipped.mean())
+    return e_su_pa
+
+
+# --- nuisance at ballast and sleeper level ------------------------------------------------
+
+def fouled_ballast_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict) -> np.ndarray:
+    """Multiplier on the ballast spring k_ba: 1 + (f - 1) w(x) per zone; overlaps multiply."""
+    block, length = spec.nuisance.fouled_ballast, float(x[-1])
+    factor = np.ones_like(x)
+    if block is None:
+        return factor
+    n = int(draw(block.count, rng, integer=True))
+    factors, lengths = [], []
+    for _ in range(n):
+        zone_m = float(draw(block.length_m, rng))
+        f = float(draw(block.k_ba_factor, rng))
+        centre = float(rng.uniform(0.5 * zone_m, length - 0.5 * zone_m))
+        factor *= 1.0 + (f - 1.0) * bump(x, centre - 0.5 * zone_m, centre + 0.5 * zone_m, block.taper_m)
+        factors.append(f)
+        lengths.append(zone_m)
+    scalars.update(n_fouled_zones=float(n), fouled_k_ba_factor_mean=float(np.mean(factors)) if n else math.nan,
+                   fouled_length_m_total=float(np.sum(lengths)))
+    return factor
+
+
+def hanging_sleeper_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict) -> np.ndarray:
+    """Multiplier on the sleeper-level spring k_sl over groups of hanging sleepers;
+    overlapping groups take the minimum."""
+    block, length = spec.nuisance.hanging_sleepers, float(x[-1])
+    factor = np.ones_like(x)
+    if block is None:
+        return factor
+    n = int(draw(block.count, rng, integer=True))
+    factors, n_sleepers_total = [], 0
+    for _ in range(n):
+        n_sleepers = int(draw(block.n_sleepers, rng, integer=True))
+        f = float(draw(block.k_sl_factor, rng))
+        half = 0.5 * n_sleepers * block.sleeper_spacing_m + block.taper_m
+        centre = float(rng.uniform(half, length - half))
+        factor = np.minimum(factor, 1.0 - (1.0 - f) * bump(x, centre - half, centre + half, block.taper_m))
+        factors.append(f)
+        n_sleepers_total += n_sleepers
+    scalars.update(n_hanging_groups=float(n), n_hanging_sleepers=float(n_sleepers_total),
+                   hanging_k_sl_factor_min=float(np.min(factors)) if n else math.nan)
+    return factor
+
+
+# --- the profile --------------------------------------------------------------------------
+
+def sample_profile(spec: ProfileSpec, length_m: float, dx_m: float, rng: np.random.Generator,
                    poisson_ratio: float = 0.3) -> SupportProfile:
     """Draw one track-support profile for a run (see the module docstring).
 
-    The config is validated completely first (:func:`validate_profile_config`). The grid is
+    ``spec`` is a validated :class:`ProfileSpec` (``pipeline.config.typed.build``) whose
+    ``track_rules(length_m, poisson_ratio)`` hold. The grid is
     ``linspace(0, length_m, round(length_m / dx_m) + 1)``; its actual spacing is stored in
-    ``scalars["profile_dx_m"]``.
+    ``scalars["profile_dx_m"]``. Each component draws from its own child stream of ``rng``.
     """
-    spec = _parse(cfg, length_m, dx_m, poisson_ratio)
-    length, nu = float(length_m), spec["nu"]
-    n_pts = int(round(length / float(dx_m))) + 1
-    x = np.linspace(0.0, length, n_pts)
-    dx = length / (n_pts - 1)
-    (r_soil, r_pw, r_field, r_spots, r_struct, r_fouled, r_hang) = rng.spawn(7)
-    sc: dict[str, float] = {"profile_length_m": length, "profile_dx_m": dx,
-                            "poisson_ratio": nu}
+    length = float(check_positive("length_m", length_m))
+    dx_m = float(check_positive("dx_m", dx_m))
+    if dx_m > length:
+        raise ValueError(f"dx_m must be <= length_m = {length:g} m ({dx_m:g} given)")
+    nu = float(check_poisson(poisson_ratio))
+    spec.check_track(length, nu)
+    n_points = int(round(length / float(dx_m))) + 1
+    x = np.linspace(0.0, length, n_points)
+    dx = length / (n_points - 1)
+    (soil_rng, section_rng, field_rng, spot_rng, structure_rng, fouled_rng, hanging_rng) = rng.spawn(7)
+    scalars: dict[str, float] = {"profile_length_m": length, "profile_dx_m": dx, "poisson_ratio": nu}
 
-    # 1. base soil
-    if "piecewise" in spec:
-        e, h, rho = _piecewise_base(spec, x, length, r_soil, r_pw, sc)
+    overlays = spec.overlays()
+    if "piecewise" in overlays:
+        e, h, rho = piecewise_soil(spec, x, nu, soil_rng, section_rng, scalars)
     else:
-        soils = _draw_soils(spec["soil"], spec["f1_band"], nu, r_soil, 1)
-        _set_base_scalars(sc, "base", soils, 0, nu)
-        e = np.full(n_pts, soils["e"][0])
-        h = np.full(n_pts, soils["h"][0])
-        rho = np.full(n_pts, soils["rho"][0])
+        e, h, rho = homogeneous_soil(spec, n_points, nu, soil_rng, scalars)
     e_base = e.copy()
+    if "random_field" in overlays:
+        e = e * random_field_factor(spec, n_points, dx, field_rng, scalars)
+    if "soft_spots" in overlays:
+        e = e * soft_spot_factor(spec, x, spot_rng, scalars)
+    structure_weight = np.zeros(n_points)
+    if "structure" in overlays:
+        e, h, rho, structure_weight = apply_structure(spec, x, e, h, rho, e_base, nu, structure_rng, scalars)
+    e = clip_to_f1_limits(spec, e, h, rho, structure_weight, nu, scalars)
+    k_ba = fouled_ballast_factor(spec, x, fouled_rng, scalars)
+    k_sl = hanging_sleeper_factor(spec, x, hanging_rng, scalars)
 
-    # 2. log-normal random field on E
-    if "random_field" in spec:
-        rf = spec["random_field"]
-        cov = float(rf["cov"].draw(r_field))
-        corr = float(rf["corr"].draw(r_field))
-        factor, mu, sigma = lognormal_field(n_pts, dx, cov, corr, rf["covariance"], r_field,
-                                            rf["mean_preserving"])
-        e = e * factor
-        sc.update(random_field_cov=cov, random_field_correlation_length_m=corr,
-                  random_field_log_mean=mu, random_field_log_std=sigma)
-
-    # 3. soft spots (multiplicative stiffness loss)
-    if "soft_spots" in spec:
-        ss = spec["soft_spots"]
-        n = int(ss["count"].draw(r_spots))
-        spot_factor = np.ones(n_pts)
-        sc["n_soft_spots"] = float(n)
-        depths = []
-        for i in range(int(ss["count"].hi)):
-            if i < n:
-                L = float(ss["length"].draw(r_spots))
-                d = float(ss["depth"].draw(r_spots))
-                p = float(ss["plateau"].draw(r_spots))
-                c = float(r_spots.uniform(0.5 * L, length - 0.5 * L))
-                spot_factor *= 1.0 - d * bump(x, c - 0.5 * L, c + 0.5 * L, 0.5 * (1.0 - p) * L)
-                depths.append(d)
-            else:
-                c = L = d = p = math.nan
-            sc[f"soft_spot_{i + 1}_x_m"] = c
-            sc[f"soft_spot_{i + 1}_length_m"] = L
-            sc[f"soft_spot_{i + 1}_depth"] = d
-            sc[f"soft_spot_{i + 1}_plateau_fraction"] = p
-        sc["soft_spot_depth"] = max(depths) if depths else 0.0
-        e = e * spot_factor
-
-    # 4. stiff structure with approach transitions
-    struct_w = np.zeros(n_pts)
-    if "structure" in spec:
-        st = spec["structure"]
-        Ls = float(st["length"].draw(r_struct))
-        La = float(st["approach"].draw(r_struct))
-        start = float(r_struct.uniform(La, length - Ls - La))
-        struct_w = bump(x, start - La, start + Ls + La, La)
-        i_mid = int(np.argmin(np.abs(x - (start + 0.5 * Ls))))
-        if st["e"] is not None:
-            e_st = float(st["e"].draw(r_struct))
-            sc["structure_e_factor"] = e_st / float(e_base[i_mid])
-        else:
-            fac = float(st["e_factor"].draw(r_struct))
-            e_st = fac * float(e_base[i_mid])
-            sc["structure_e_factor"] = fac
-        e = np.exp((1.0 - struct_w) * np.log(e) + struct_w * math.log(e_st))
-        if st["h"] is not None:
-            h_st = float(st["h"].draw(r_struct))
-            h = (1.0 - struct_w) * h + struct_w * h_st
-        else:
-            h_st = float(h[i_mid])
-        if st["rho"] is not None:
-            rho_st = float(st["rho"].draw(r_struct))
-            rho = (1.0 - struct_w) * rho + struct_w * rho_st
-        else:
-            rho_st = float(rho[i_mid])
-        sc.update(structure_start_m=start, structure_length_m=Ls,
-                  structure_approach_length_m=La, structure_e_su_pa=e_st,
-                  structure_h_su_m=h_st, structure_rho_su_kgm3=rho_st,
-                  structure_f1_hz=float(p_wave_velocity(e_st, rho_st, nu)) / (4.0 * h_st))
-
-    # 5. keep the local f1 inside the limits (outside structures and their approaches)
-    clipped = np.zeros(n_pts, dtype=bool)
-    if spec["f1_limits"] is not None:
-        f_lo, f_hi = spec["f1_limits"]
-        e_lo = youngs_modulus_from_p_wave(4.0 * h * f_lo, rho, nu)
-        e_hi = youngs_modulus_from_p_wave(4.0 * h * f_hi, rho, nu)
-        free = struct_w == 0.0
-        clipped = free & ((e < e_lo) | (e > e_hi))
-        e = np.where(free, np.clip(e, e_lo, e_hi), e)
-    sc["f1_clipped_fraction"] = float(clipped.mean())
-
-    # 6. nuisance at ballast and sleeper level
-    k_ba = np.ones(n_pts)
-    k_sl = np.ones(n_pts)
-    nz = spec["nuisance"]
-    if nz["fouled"] is not None:
-        fb = nz["fouled"]
-        n = int(fb["count"].draw(r_fouled))
-        facs, lens = [], []
-        for _ in range(n):
-            L = float(fb["length"].draw(r_fouled))
-            f = float(fb["factor"].draw(r_fouled))
-            c = float(r_fouled.uniform(0.5 * L, length - 0.5 * L))
-            k_ba *= 1.0 + (f - 1.0) * bump(x, c - 0.5 * L, c + 0.5 * L, fb["taper"])
-            facs.append(f)
-            lens.append(L)
-        sc.update(n_fouled_zones=float(n),
-                  fouled_k_ba_factor_mean=float(np.mean(facs)) if n else math.nan,
-                  fouled_length_m_total=float(np.sum(lens)))
-    if nz["hanging"] is not None:
-        hs = nz["hanging"]
-        n = int(hs["count"].draw(r_hang))
-        facs, n_total = [], 0
-        for _ in range(n):
-            m = int(hs["n_sleepers"].draw(r_hang))
-            f = float(hs["factor"].draw(r_hang))
-            half = 0.5 * m * hs["spacing"] + hs["taper"]
-            c = float(r_hang.uniform(half, length - half))
-            k_sl = np.minimum(k_sl, 1.0 - (1.0 - f) * bump(x, c - half, c + half, hs["taper"]))
-            facs.append(f)
-            n_total += m
-        sc.update(n_hanging_groups=float(n), n_hanging_sleepers=float(n_total),
-                  hanging_k_sl_factor_min=float(np.min(facs)) if n else math.nan)
-
-    # summary of the final profile
     check_positive("profile e_su_pa", e)
     check_positive("profile h_su_m", h)
     check_positive("profile rho_su_kgm3", rho)
     f1 = p_wave_velocity(e, rho, nu) / (4.0 * h)
-    sc.update(profile_e_su_pa_min=float(e.min()), profile_e_su_pa_max=float(e.max()),
-              profile_f1_hz_min=float(f1.min()), profile_f1_hz_max=float(f1.max()),
-              profile_f1_hz_mean=float(f1.mean()))
-
+    scalars.update(profile_e_su_pa_min=float(e.min()), profile_e_su_pa_max=float(e.max()),
+                   profile_f1_hz_min=float(f1.min()), profile_f1_hz_max=float(f1.max()),
+                   profile_f1_hz_mean=float(f1.mean()))
     arrays = [x, e, h, rho, k_ba, k_sl]
     for a in arrays:
         a.setflags(write=False)
-    return SupportProfile(*arrays, scalars={k: float(v) for k, v in sc.items()})
+    return SupportProfile(*arrays, scalars={k: float(v) for k, v in scalars.items()})

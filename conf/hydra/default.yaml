@@ -1,0 +1,9 @@
+# Hydra's own settings for every app: run folders (config, overrides, log) under paths.log_dir,
+# gitignored; the working directory is not changed, so relative paths mean the folder you ran in.
+run:
+  dir: ${paths.log_dir}/${hydra.job.config_name}/runs/${now:%Y-%m-%d_%H-%M-%S}
+sweep:
+  dir: ${paths.log_dir}/${hydra.job.config_name}/multiruns/${now:%Y-%m-%d_%H-%M-%S}
+  subdir: ${hydra.job.num}
+job:
+  chdir: false

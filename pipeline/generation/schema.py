@@ -1,0 +1,142 @@
+"""Schema of ``conf/generate.yaml``: one dataclass per config group, registered in Hydra's
+ConfigStore as ``generate_schema`` (the first entry of the primary config's defaults), so
+OmegaConf refuses unknown keys and wrong types while composing, and
+:func:`pipeline.config.checks.validate` checks ranges and cross-field rules before any work.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from dataclasses import dataclass, field
+from typing import Any, List, Optional
+
+from hydra.core.config_store import ConfigStore
+
+from pipeline.config.checks import choice, flag, integer, number, one_of_or_number, text
+from pipeline.physics.elements import DIAMETER_METHODS
+from pipeline.physics.parameters import Infrastructure, Vehicle
+from pipeline.track.irregularity import IrregularitySpec, max_excitation_frequency_hz
+from pipeline.track.profile_spec import ProfileSpec
+
+__all__ = ["SimConfig", "DatasetConfig", "PoolConfig", "ModelingConfig", "PathsConfig", "GenerateConfig",
+           "BACKENDS", "register"]
+
+BACKENDS = ("loky", "threading", "sequential", "dask", "ray")
+_CLUSTER_PACKAGE = {"dask": "distributed", "ray": "ray"}
+MAX_STEP_S = 2e-3
+MAX_OUTPUT_RATE_HZ = 20_000.0
+MAX_LENGTH_M = 100_000.0
+MAX_PAYLOAD_KG = 100_000.0
+DATASET_NAME = r"[A-Za-z0-9_-]([A-Za-z0-9._-]*[A-Za-z0-9_-])?"
+
+
+@dataclass(kw_only=True)
+class SimConfig:
+    """Vehicle speed and load per run, track length, solver step, sensor rate (``sim``)."""
+
+    speed_kmh: float = number(80.0, gt=0, le=400, doc="nominal vehicle speed [km/h]")
+    speed_spread_kmh: float = number(0.0, ge=0, doc="per-run speed uniform in speed_kmh +- spread [km/h]")
+    payload_kg: List[float] = field(default_factory=lambda: [0.0, 0.0],
+                                    metadata={"doc": "per-run passenger load on the car body, [min, max] [kg]"})
+    length_m: float = number(500.0, gt=0, le=MAX_LENGTH_M, doc="track section per run [m]")
+    lead_in_m: float = number(20.0, ge=0, le=1000, doc="run-in before x = 0 [m]")
+    step_s: Any = one_of_or_number("auto", ("auto",), ge=1e-5, le=MAX_STEP_S, doc="solver step [s] or auto")
+    output_rate_hz: float = number(1000.0, ge=10, le=MAX_OUTPUT_RATE_HZ, doc="sensor sample rate [Hz]")
+    sleeper_stiffness_modulation: float = number(0.1, ge=0, le=0.9, doc="relative k_sl harmonic amplitude")
+    accelerometer_noise_ms2: float = number(0.0, ge=0, doc="white measurement noise std [m/s^2]")
+    profile_dx_m: float = number(0.25, gt=0, doc="grid of the support profile [m]")
+
+    def rules(self):
+        if self.speed_spread_kmh >= self.speed_kmh:
+            yield "speed_spread_kmh", self.speed_spread_kmh, f"smaller than sim.speed_kmh ({self.speed_kmh:g})"
+        payload = list(self.payload_kg)
+        finite = all(isinstance(p, (int, float)) and math.isfinite(p) for p in payload)
+        if len(payload) != 2 or not finite or not 0 <= payload[0] <= payload[1] <= MAX_PAYLOAD_KG:
+            yield ("payload_kg", payload, f"[min, max] with 0 <= min <= max <= {MAX_PAYLOAD_KG:g} kg")
+        if self.step_s != "auto":
+            ratio = 1.0 / (self.output_rate_hz * self.step_s)
+            if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+                yield ("output_rate_hz", self.output_rate_hz,
+                       f"1/output_rate_hz must be a whole multiple of sim.step_s ({self.step_s:g} s)")
+        if self.profile_dx_m > self.length_m / 4:
+            yield "profile_dx_m", self.profile_dx_m, f"a number > 0 and <= sim.length_m / 4 = {self.length_m / 4:g}"
+
+
+@dataclass(kw_only=True)
+class DatasetConfig:
+    """Which dataset: ``<root>/<name>/``, how many runs, the seed (``dataset``)."""
+
+    name: str = text("small", pattern=DATASET_NAME,
+                     description="one folder name of letters, digits, '-', '_' (and '.' inside)",
+                     doc="dataset folder name")
+    n_runs: int = integer(8, ge=1, le=1_000_000, doc="number of runs")
+    seed: int = integer(2026, ge=0, doc="dataset seed; per-run seeds derive from it")
+    root: str = text("data/datasets", doc="folder holding the datasets")
+    overwrite: Any = flag(False, doc="replace an existing dataset of that name")
+
+
+@dataclass(kw_only=True)
+class PoolConfig:
+    """Where the runs execute (``pool``): a joblib backend, its workers, a cluster address."""
+
+    backend: str = choice("loky", BACKENDS, doc="joblib backend")
+    n_jobs: int = integer(2, doc="workers; -1 all cores, -2 all but one, ...")
+    address: Optional[str] = None
+
+    def rules(self):
+        if self.n_jobs == 0:
+            yield "n_jobs", self.n_jobs, "a whole number >= 1, or negative for all cores but n_jobs + 1"
+        needs = _CLUSTER_PACKAGE.get(self.backend)
+        if needs and importlib.util.find_spec(needs) is None:
+            yield "backend", self.backend, f"needs the {needs!r} package: pip install '.[cluster]'"
+
+
+@dataclass(kw_only=True)
+class ModelingConfig:
+    """How soil becomes element geometry (``modeling``)."""
+
+    diameter_method: str = choice("eq7", DIAMETER_METHODS, doc="eq7 (the paper), chain or mbs (calibrated)")
+
+
+@dataclass(kw_only=True)
+class PathsConfig:
+    """Where things go (``paths``): data and Hydra's logs, relative to the working directory."""
+
+    data_dir: str = text("data", doc="generated data (gitignored)")
+    log_dir: str = text("logs", doc="Hydra run folders and logs (gitignored)")
+
+
+@dataclass(kw_only=True)
+class GenerateConfig:
+    """The dataset generator's whole configuration."""
+
+    vehicle: Vehicle
+    infrastructure: Infrastructure
+    modeling: ModelingConfig = field(default_factory=ModelingConfig)
+    profile: ProfileSpec
+    irregularity: IrregularitySpec = field(default_factory=IrregularitySpec)
+    sim: SimConfig = field(default_factory=SimConfig)
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    pool: PoolConfig = field(default_factory=PoolConfig)
+    paths: PathsConfig = field(default_factory=PathsConfig)
+
+    def rules(self):
+        for key, value, allowed in self.profile.track_rules(self.sim.length_m, self.infrastructure.poisson_ratio):
+            yield f"profile.{key}", value, allowed
+        limits = self.profile.f1_limits_hz
+        slowest_ms = (self.sim.speed_kmh - self.sim.speed_spread_kmh) / 3.6
+        if self.irregularity.active and limits is not None:
+            reach_hz = max_excitation_frequency_hz(self.irregularity, slowest_ms)
+            if reach_hz <= limits.max:
+                yield ("irregularity.wavelength_min_m", self.irregularity.wavelength_min_m,
+                       f"the slowest run ({slowest_ms * 3.6:.0f} km/h) excites up to {reach_hz:.0f} Hz, below the "
+                       f"highest subgrade frequency {limits.max:g} Hz (profile.f1_limits_hz.max): shorten "
+                       "wavelength_min_m or raise the speed")
+
+
+def register() -> None:
+    """Store the schema as ``generate_schema`` (idempotent)."""
+    ConfigStore.instance().store(name="generate_schema", node=GenerateConfig)
+
+register()

@@ -1,0 +1,178 @@
+"""``meta/info.json``: schema version, versions, config, counts and column schema."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pipeline.storage.atomic import atomic_write
+from pipeline.storage.schema import (
+    INFO_RELPATH,
+    PART_NAME,
+    PROFILE_COLUMNS,
+    PROFILES_DIR,
+    RUN_COLUMNS,
+    RUNS_FILE,
+    SCHEMA_VERSION,
+    SIGNAL_COLUMNS,
+    SIGNALS_DIR,
+    DatasetError,
+    NotADatasetError,
+    SchemaVersionError,
+    _root,
+    _suffix_unit,
+    run_paths,
+)
+
+
+def _versions() -> dict[str, str | None]:
+    import pipeline
+
+    try:
+        import exudyn  # noqa: PLC0415
+
+        exu = getattr(exudyn, "__version__", None)
+    except Exception:  # exudyn missing or broken: record null
+        exu = None
+    return {
+        "pipeline": getattr(pipeline, "__version__", None),
+        "exudyn": exu,
+        "numpy": np.__version__,
+        "pandas": pd.__version__,
+        "pyarrow": pa.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def _arrow_dtype_name(t: pa.DataType) -> str:
+    if pa.types.is_string(t) or pa.types.is_large_string(t):
+        return "string"
+    return str(t)
+
+
+def _schema_doc(
+    spec: Mapping[str, tuple[str, str, str]], found: pa.Schema | None
+) -> list[dict[str, str]]:
+    cols = [{"name": n, "dtype": d, "unit": u, "description": desc} for n, (d, u, desc) in spec.items()]
+    if found is not None:
+        for f in found:
+            if f.name not in spec:
+                cols.append({"name": f.name, "dtype": _arrow_dtype_name(f.type),
+                             "unit": _suffix_unit(f.name), "description": "extra column"})
+    return cols
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, os.PathLike):
+        return os.fspath(o)
+    if isinstance(o, (set, frozenset, tuple)):
+        return list(o)
+    if isinstance(o, (_dt.datetime, _dt.date)):
+        return o.isoformat()
+    raise TypeError(f"info.json: object of type {type(o).__name__} is not JSON serializable")
+
+
+def compute_counts(root: str | os.PathLike) -> dict[str, int]:
+    """Counts from the files: n_runs/n_ok/n_failed from runs.parquet (if any), n_complete,
+    and n_signal_rows from the Parquet footers of complete runs (no data read)."""
+    from pipeline.storage.reader import completed_run_ids  # reader imports read_info from here
+
+    r = _root(root)
+    done = sorted(completed_run_ids(r))
+    n_rows = sum(pq.read_metadata(run_paths(r, i)["signals"]).num_rows for i in done)
+    counts = {"n_runs": 0, "n_ok": 0, "n_failed": 0, "n_complete": len(done), "n_signal_rows": n_rows}
+    if (r / RUNS_FILE).is_file():
+        status = pq.read_table(r / RUNS_FILE, columns=["status"])["status"].to_pylist()
+        counts.update(n_runs=len(status), n_ok=status.count("ok"), n_failed=status.count("failed"))
+    return counts
+
+
+def write_info(
+    root: str | os.PathLike,
+    config: Mapping[str, Any],
+    counts: Mapping[str, int] | None,
+    extra: Mapping[str, Any] | None = None,
+) -> None:
+    """Atomically write ``meta/info.json``: schema version, versions, config, counts, schema.
+
+    ``counts`` must hold n_runs, n_ok, n_failed, n_signal_rows (None: :func:`compute_counts`).
+    The column schema lists the fixed columns plus any extra columns found in the files.
+    ``extra`` keys are added at top level (they may not shadow the standard keys).
+    """
+    from pipeline.storage.reader import _part_files, _unified_schema  # reader imports read_info
+
+    r = _root(root)
+    if not isinstance(config, Mapping):
+        raise TypeError(f"config must be a plain dict (resolve OmegaConf first), got {type(config).__name__}")
+    if counts is None:
+        counts = compute_counts(r)
+    missing = [k for k in ("n_runs", "n_ok", "n_failed", "n_signal_rows") if k not in counts]
+    if missing:
+        raise ValueError(f"counts: missing key(s) {missing}")
+    info: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "versions": _versions(),
+        "config": dict(config),
+        "counts": {k: int(v) for k, v in counts.items()},
+        "layout": {
+            "runs": RUNS_FILE,
+            "signals": f"{SIGNALS_DIR}/run_id=<N>/{PART_NAME}",
+            "profiles": f"{PROFILES_DIR}/run_id=<N>/{PART_NAME}",
+            "partitioning": "hive",
+        },
+        "schema": {
+            "signals": _schema_doc(SIGNAL_COLUMNS, _unified_schema(_part_files(r, SIGNALS_DIR, None))),
+            "profiles": _schema_doc(PROFILE_COLUMNS, _unified_schema(_part_files(r, PROFILES_DIR, None))),
+            "runs": _schema_doc(
+                RUN_COLUMNS, pq.read_schema(r / RUNS_FILE) if (r / RUNS_FILE).is_file() else None
+            ),
+        },
+    }
+    if extra:
+        clash = sorted(set(extra) & set(info))
+        if clash:
+            raise ValueError(f"extra: keys {clash} clash with standard info.json keys")
+        info.update(extra)
+    text = json.dumps(info, indent=2, default=_json_default, allow_nan=False) + "\n"
+
+    def write(p: Path) -> None:
+        p.write_text(text, encoding="utf-8")
+
+    atomic_write(r / INFO_RELPATH, write)
+
+
+def read_info(root: str | os.PathLike) -> dict:
+    """Read ``meta/info.json``; raise if absent or if the schema major version differs."""
+    r = _root(root)
+    path = r / INFO_RELPATH
+    if not path.is_file():
+        raise NotADatasetError(f"not a dataset: {r} (no {INFO_RELPATH.as_posix()})")
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"corrupt {path}: {exc}") from exc
+    version = info.get("schema_version") if isinstance(info, dict) else None
+    if not isinstance(version, str) or not version:
+        raise SchemaVersionError(f"{path} has no schema_version (expected {SCHEMA_VERSION})")
+    major = version.split(".")[0]
+    if major != SCHEMA_VERSION.split(".")[0]:
+        raise SchemaVersionError(
+            f"{path}: dataset schema_version {version} is incompatible with this code's "
+            f"{SCHEMA_VERSION} (major versions differ)"
+        )
+    return info

@@ -1,0 +1,178 @@
+"""Dataset readers: signals, profiles and runs table as pandas DataFrames.
+
+Only *complete* runs are read: a run is complete iff both its ``profiles/run_id=N/`` and
+``signals/run_id=N/`` part files exist (the writer writes the signals last, see
+:mod:`pipeline.storage.writer`). Every reader checks the schema version via
+:func:`~pipeline.storage.info.read_info` first, except :func:`completed_run_ids`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.dataset as ds
+import pyarrow.parquet as pq
+
+from pipeline.storage.info import read_info
+from pipeline.storage.schema import (
+    PART_NAME,
+    PROFILE_COLUMNS,
+    PROFILES_DIR,
+    RUNS_FILE,
+    SIGNAL_COLUMNS,
+    SIGNALS_DIR,
+    _root,
+)
+
+
+def _partition_ids(base: Path) -> set[int]:
+    ids: set[int] = set()
+    if not base.is_dir():
+        return ids
+    for entry in os.scandir(base):
+        name = entry.name
+        if not (entry.is_dir() and name.startswith("run_id=")):
+            continue
+        try:
+            rid = int(name[len("run_id="):])
+        except ValueError:
+            continue
+        if os.path.isfile(os.path.join(entry.path, PART_NAME)):
+            ids.add(rid)
+    return ids
+
+
+def completed_run_ids(root: str | os.PathLike) -> set[int]:
+    """Run ids whose profile and signals files both exist (for resume). Needs no info.json."""
+    r = _root(root)
+    return _partition_ids(r / SIGNALS_DIR) & _partition_ids(r / PROFILES_DIR)
+
+
+def load_runs(root: str | os.PathLike) -> pd.DataFrame:
+    """Read ``runs.parquet`` (schema version checked), sorted by run_id."""
+    r = _root(root)
+    read_info(r)
+    path = r / RUNS_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"dataset {r} has no {RUNS_FILE}")
+    return pq.read_table(path).to_pandas().sort_values("run_id", ignore_index=True)
+
+
+_PARTITIONING = ds.partitioning(pa.schema([("run_id", pa.int64())]), flavor="hive")
+
+
+def _part_files(root: Path, kind: str, run_ids: Iterable[int] | None) -> list[str]:
+    """Final part files of complete runs (optionally restricted), sorted by run_id."""
+    done = completed_run_ids(root)
+    ids = sorted(done if run_ids is None else done & set(run_ids))
+    return [str(root / kind / f"run_id={i}" / PART_NAME) for i in ids]
+
+
+def _unified_schema(files: list[str]) -> pa.Schema | None:
+    if not files:
+        return None
+    return pa.unify_schemas([pq.read_schema(f) for f in files], promote_options="permissive")
+
+
+def _empty_table(spec: Mapping[str, tuple[str, str, str]]) -> pa.Table:
+    return pa.Table.from_pydict(
+        {c: pa.array(np.empty(0, dtype=d)) for c, (d, _, _) in spec.items()}
+    )
+
+
+def _normalize_ids(values: Any, what: str) -> list[int]:
+    if isinstance(values, (int, np.integer)):
+        values = [values]
+    out = []
+    for v in values:
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+            raise TypeError(f"{what} must be ints, got {v!r}")
+        out.append(int(v))
+    return out
+
+
+def _load(
+    root: str | os.PathLike,
+    kind: str,
+    spec: Mapping[str, tuple[str, str, str]],
+    sort_keys: list[str],
+    run_ids: Any,
+    columns: Iterable[str] | None,
+    filter_expr: ds.Expression | None,
+) -> pd.DataFrame:
+    r = _root(root)
+    read_info(r)
+    ids = None if run_ids is None else _normalize_ids(run_ids, "run_ids")
+    if ids is not None:
+        absent = sorted(set(ids) - completed_run_ids(r))
+        if absent:
+            raise ValueError(f"run_ids not in dataset {r} (missing or incomplete): {absent}")
+    files = _part_files(r, kind, ids)
+    file_schema = _unified_schema(files)
+    if file_schema is None:  # nothing to read: empty frame with the canonical schema
+        schema = _empty_table(spec).schema
+    else:
+        schema = file_schema.append(pa.field("run_id", pa.int64()))
+    available = schema.names
+    if columns is None:
+        wanted = ["run_id"] + [c for c in available if c != "run_id"]
+    else:
+        if isinstance(columns, str):
+            columns = [columns]
+        columns = list(columns)
+        unknown = [c for c in columns if c not in available]
+        if unknown:
+            raise ValueError(
+                f"column(s) {unknown} not in {kind} of {r}; available: {sorted(available)}"
+            )
+        wanted = ["run_id"] + [c for c in dict.fromkeys(columns) if c != "run_id"]
+    read_cols = wanted + [k for k in sort_keys if k not in wanted and k in available]
+
+    if file_schema is None:
+        table = _empty_table(spec).select(read_cols)
+    else:
+        dataset = ds.dataset(
+            files, format="parquet", partitioning=_PARTITIONING,
+            partition_base_dir=str(r / kind), schema=schema,
+        )
+        expr = None if ids is None else ds.field("run_id").isin(ids)
+        if filter_expr is not None:
+            expr = filter_expr if expr is None else expr & filter_expr
+        table = dataset.to_table(columns=read_cols, filter=expr)
+    keys = [k for k in sort_keys if k in read_cols]
+    if table.num_rows:
+        table = table.sort_by([(k, "ascending") for k in keys])
+    return table.select(wanted).to_pandas()
+
+
+def load(
+    root: str | os.PathLike,
+    run_ids: Iterable[int] | int | None = None,
+    axles: Iterable[int] | int | None = None,
+    columns: Iterable[str] | None = None,
+) -> pd.DataFrame:
+    """Signals of complete runs as one tidy DataFrame, sorted by run_id, axle, t_s.
+
+    ``run_ids`` selects partitions (only those files are opened; unknown/incomplete ids
+    raise), ``axles`` is pushed down as a row filter, ``columns`` is a projection (``run_id``
+    is always included, first, as int64). The schema version is checked via :func:`read_info`.
+    """
+    expr = None
+    if axles is not None:
+        expr = ds.field("axle").isin(_normalize_ids(axles, "axles"))
+    return _load(root, SIGNALS_DIR, SIGNAL_COLUMNS, ["run_id", "axle", "t_s"], run_ids, columns, expr)
+
+
+def load_profiles(
+    root: str | os.PathLike,
+    run_ids: Iterable[int] | int | None = None,
+    columns: Iterable[str] | None = None,
+) -> pd.DataFrame:
+    """Profiles of complete runs, sorted by run_id, x_m (same selection rules as :func:`load`)."""
+    return _load(root, PROFILES_DIR, PROFILE_COLUMNS, ["run_id", "x_m"], run_ids, columns, None)
