@@ -2,12 +2,15 @@
 # Models: the config group conf/model/ (ridge, gbrt, all = both); the baselines dummy,
 # physics_peak and physics_calibrated are always evaluated too.
 defaults:
+  - train_schema               # typed schema (pipeline/learning/schema.py): unknown keys, wrong types refused
+  - paths: default
+  - hydra: default
   - model: all
   - _self_
 
 name: baseline                          # output folder ${output_root}/${name}
-dataset_dir: data/datasets/train_small  # a dataset written by pipeline.generate
-output_root: data/models
+dataset_dir: ${paths.data_dir}/datasets/train_small  # a dataset written by pipeline.generate
+output_root: ${paths.data_dir}/models
 label: f1_hz                            # f1_hz (modeling solution) or fsim_hz (standstill MBS)
 label_max_hz: null                      # drop samples whose label is above this (null: keep all);
                                         # f1 over stiff structures (60-280 Hz) is not
@@ -20,7 +23,7 @@ window:
   length_m: 50.0
   hop_m: 25.0
 
-# spectral features of acc_ms2 (see pipeline/features.py for the feature vector)
+# spectral features of acc_ms2 (see pipeline/learning/features.py for the feature vector)
 features:
   nperseg: 512              # Welch segment length [samples]; fs/nperseg is the resolution
   band_min_hz: 0.0          # absolute log band powers over [band_min_hz, band_max_hz) ...
@@ -49,9 +52,3 @@ split:
 
 plots:
   n_psd_windows: 4          # held-out windows shown in psd_windows.png
-
-hydra:
-  run:
-    dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
-  job:
-    chdir: false

@@ -5,8 +5,9 @@ Per run: a track whose subgrade frequency f1(x) is piecewise constant (sections 
 a band-pass resonance, H(s) = 2 zeta w s / (s^2 + 2 zeta w s + w^2), zeta 0.2-0.4) whose natural
 frequency follows the local f1 at the axle's position, plus a strong sleeper-passing line
 (periodic in x with period SLEEPER_SPACING_M, i.e. at v / L_sl ~ 40 Hz, inside the subgrade
-band) and measurement noise. 4 axles, 1 kHz, ~20 m/s, written with :mod:`pipeline.dataset`
-like the generator would; ``meta/info.json`` carries ``infrastructure.sleeper_spacing_m``.
+band) and measurement noise. 4 axles, 1 kHz, ~20 m/s, written with :mod:`pipeline.storage`
+like the generator would (a complete dataset); ``meta/info.json`` carries
+``infrastructure.sleeper_spacing_m``.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal as sps
 
-from pipeline.storage import dataset as D
+from pipeline import storage as D
 
 AXLE_OFFSETS_M = np.array([0.0, 2.5, 19.0, 21.5])  # behind the leading axle
 FS_HZ = 1000.0
@@ -108,5 +109,6 @@ def write_synthetic_dataset(root: str | Path, n_runs: int = 8, seed: int = 0, le
         records.append(rec)
     D.write_runs_table(root, records)
     D.write_info(root, {"name": "synthetic", "seed": seed, "n_runs": n_runs,
-                        "infrastructure": {"sleeper_spacing_m": SLEEPER_SPACING_M}}, None)
+                        "infrastructure": {"sleeper_spacing_m": SLEEPER_SPACING_M}}, None,
+                  extra={"status": "complete"})
     return root

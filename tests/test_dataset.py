@@ -44,8 +44,9 @@ def make_profile(run_id: int, n: int = 20) -> dict:
     return prof
 
 
-def write_info_min(root, **kw):
-    D.write_info(root, {"name": "t", "seed": 1}, {"n_runs": 0, "n_ok": 0, "n_failed": 0, "n_signal_rows": 0}, **kw)
+def write_info_min(root, extra=None, **kw):
+    D.write_info(root, {"name": "t", "seed": 1}, {"n_runs": 0, "n_ok": 0, "n_failed": 0, "n_signal_rows": 0},
+                 extra={"status": "complete", **(extra or {})}, **kw)
 
 
 @pytest.fixture
@@ -57,7 +58,7 @@ def root(tmp_path):
         {"run_id": rid, "seed": 100 + rid, "status": "ok", "wall_s": 1.0, "speed_ms": 30.0, "length_m": 100.0}
         for rid in (0, 1, 7)
     ])
-    D.write_info(r, {"name": "t"}, None)
+    D.write_info(r, {"name": "t"}, None, extra={"status": "complete"})
     return r
 
 

@@ -106,27 +106,36 @@ def test_cluster_backends_give_identical_data(tiny, tmp_path, backend):
     other = generate.generate(config(tmp_path, "sim.length_m=40", f"pool={backend}", "pool.n_jobs=2"), progress=False)
     pd.testing.assert_frame_equal(dataset.load(tiny), dataset.load(other))
     pd.testing.assert_frame_equal(dataset.load_profiles(tiny), dataset.load_profiles(other))
-    assert dataset.read_info(other)["config"]["pool"]["backend"] == backend
+    # proof that the runs executed on the backend's own workers, not on a silent loky fallback
+    workers = dataset.load_runs(other).worker
+    assert workers.str.startswith(f"{backend}:").all(), list(workers)
+    assert dataset.load_runs(tiny).worker.str.match(r"^[^:]+:\d+$").all()
 
 
 def test_resume_skips_complete_runs(tmp_path):
-    cfg = config(tmp_path, "sim.length_m=30", "dataset.n_runs=1")
+    cfg = config(tmp_path, "sim.length_m=30", "dataset.n_runs=2")
     root = generate.generate(cfg, progress=False)
     signals = dataset.run_paths(root, 0)["signals"]
     first = signals.stat().st_mtime_ns
-    cfg = config(tmp_path, "sim.length_m=30", "dataset.n_runs=2")
+    dataset.run_paths(root, 1)["signals"].unlink()  # run 1 lost its signals
     generate.generate(cfg, progress=False)
-    assert signals.stat().st_mtime_ns == first  # run 0 untouched, run 1 added
+    assert signals.stat().st_mtime_ns == first  # run 0 untouched, run 1 redone
     assert dataset.completed_run_ids(root) == {0, 1}
     assert len(dataset.load_runs(root)) == 2
-    # a changed simulation config must not be mixed into the same folder
-    with pytest.raises(ValueError, match="another configuration"):
+    # a changed simulation config (or run count) must not be mixed into the same folder
+    with pytest.raises(ValueError, match=r"another configuration \(sim.length_m: 30.0 -> 31.0\)"):
         generate.generate(config(tmp_path, "sim.length_m=31", "dataset.n_runs=2"), progress=False)
+    with pytest.raises(ValueError, match=r"dataset.n_runs: 2 -> 3"):
+        generate.generate(config(tmp_path, "sim.length_m=30", "dataset.n_runs=3"), progress=False)
 
 
 def test_failed_run_is_recorded_and_others_go_on(tmp_path):
     # an absurd roughness level lifts the wheels: tensile contact in every run
-    root = generate.generate(config(tmp_path, "sim.length_m=30", "irregularity.roughness.offset_db=30"), progress=False)
+    cfg = config(tmp_path, "sim.length_m=30", "irregularity.roughness.offset_db=30")
+    with pytest.raises(generate.RunsFailed, match="2 of 2 runs failed"):
+        generate.generate(cfg, progress=False)
+    root = generate.generate(config(tmp_path, "sim.length_m=30", "irregularity.roughness.offset_db=30",
+                                    "dataset.allow_failures=true"), progress=False)
     runs = dataset.load_runs(root)
     assert set(runs.status) == {"failed"}
     assert runs.error.str.contains("tensile wheel/rail contact").all()
@@ -161,9 +170,15 @@ def test_hydra_multirun_one_dataset_per_job(tmp_path, launcher):
            f"dataset.root={tmp_path / 'data'}", "sim.length_m=40", "dataset.n_runs=1", "pool.n_jobs=1",
            f"hydra.sweep.dir={tmp_path / 'multirun'}", *launcher]
     subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, timeout=300)
-    folders = sorted(p.name for p in (tmp_path / "data" / "tiny").iterdir())
-    assert folders == ["dataset.n_runs=1,sim.length_m=40,sim.speed_kmh=60", "dataset.n_runs=1,sim.length_m=40,sim.speed_kmh=80"]
-    speeds = [dataset.load_runs(tmp_path / "data" / "tiny" / f).speed_ms.iloc[0] * 3.6 for f in folders]
+    sweep = tmp_path / "data" / "tiny.sweep"
+    assert not (tmp_path / "data" / "tiny").exists()  # a sweep never nests inside a dataset
+    folders = sorted(str(p.parent.relative_to(sweep)) for p in sweep.rglob("runs.parquet"))
+    assert folders == ["dataset.n_runs=1/sim.length_m=40/sim.speed_kmh=60", "dataset.n_runs=1/sim.length_m=40/sim.speed_kmh=80"]
+    speeds = [dataset.load_runs(sweep / f).speed_ms.iloc[0] * 3.6 for f in folders]
     np.testing.assert_allclose(speeds, [60.0, 80.0])
-    info = json.loads((tmp_path / "data" / "tiny" / folders[0] / "meta" / "info.json").read_text())
+    # one hive level per key: the whole sweep reads as one partitioned table
+    runs = pads.dataset([str(p) for p in sweep.rglob("runs.parquet")], format="parquet",
+                        partitioning=pads.HivePartitioning.discover(), partition_base_dir=str(sweep)).to_table()
+    assert sorted(set(runs.column("sim.speed_kmh").to_pylist())) == [60, 80]
+    info = json.loads((sweep / folders[0] / "meta" / "info.json").read_text())
     assert info["config"]["sim"]["speed_kmh"] == 60.0

@@ -19,7 +19,7 @@ def nominal(**changes):
 
 
 def test_paper_nominal_configuration_within_one_percent():
-    # paper Table 3 (with k_i,su = 257 kN/mm, DESIGN.md section 2): theta 1.075 m,
+    # paper Table 3 (with k_i,su = 257 kN/mm, docs/model.md): theta 1.075 m,
     # m_su 5446.5 kg, m_ba 408.5 kg, f1 30.07 Hz
     r = nominal()
     assert r.element_diameter_m == pytest.approx(1.0751, rel=0.01)

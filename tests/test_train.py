@@ -1,9 +1,10 @@
-"""Tests for the baseline regressor (pipeline.features, pipeline.train) on a synthetic dataset."""
+"""Tests for the baseline regressor (pipeline.learning, python -m pipeline.train) on a synthetic dataset."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,9 +16,14 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from conftest_train_helpers import AXLE_OFFSETS_M, write_synthetic_dataset
-from pipeline.storage import dataset as D
-from pipeline.learning import features as F
+from pipeline import storage as D
+from pipeline.config.checks import ConfigError
+from pipeline.config.typed import build
 from pipeline.learning import app as T
+from pipeline.learning import estimators as E
+from pipeline.learning import features as F
+from pipeline.learning import windows as W
+from pipeline.learning.schema import TrainConfig
 
 REPO = Path(__file__).resolve().parents[1]
 CONF = REPO / "conf"
@@ -28,6 +34,11 @@ LENGTH_M = 300.0
 @pytest.fixture(scope="session")
 def synth_root(tmp_path_factory) -> Path:
     return write_synthetic_dataset(tmp_path_factory.mktemp("train") / "ds", n_runs=N_RUNS, length_m=LENGTH_M)
+
+
+def _not_allowed(key: str, value: str = "") -> str:
+    """Regex of the one error wording, ``key = value... is not allowed``."""
+    return rf"{re.escape(key)} = {re.escape(value)}.* is not allowed"
 
 
 def _cfg(root, out, *overrides):
@@ -47,7 +58,7 @@ def trained(synth_root, tmp_path_factory):
 
 def test_make_windows_common_grid_and_rows(synth_root):
     sig = D.load(synth_root, run_ids=[0], columns=["axle", "t_s", "x_m", "acc_ms2"])
-    win = F.make_windows(sig, 50.0, 25.0)
+    win = W.make_windows(sig, 50.0, 25.0)
     span_start = AXLE_OFFSETS_M[-1]  # the last axle starts at x = 0, the first at 21.5 m
     n_per_axle = len(win) // 4
     assert len(win) == 4 * n_per_axle and n_per_axle == 1 + int((LENGTH_M - 2 * span_start - 50.0) // 25.0)
@@ -70,8 +81,8 @@ def test_make_windows_common_grid_and_rows(synth_root):
                                               (0.0, 25.0, "window.length_m"), (1000.0, 25.0, "window.length_m")])
 def test_make_windows_errors_name_the_key(synth_root, length, hop, key):
     sig = D.load(synth_root, run_ids=[0], columns=["axle", "x_m"])
-    with pytest.raises(ValueError, match=key):
-        F.make_windows(sig, length, hop)
+    with pytest.raises(ConfigError, match=_not_allowed(key, f"{length if 'length' in key else hop:g}")):
+        W.make_windows(sig, length, hop)
 
 
 # ------------------------------------------------------------------------ features
@@ -101,7 +112,7 @@ def test_window_features_shape_names_and_peak():
     spec2 = F.FeatureSpec(use_speed=False)
     v2 = F.window_features(np.zeros(1024), fs, spec2)
     assert v2.shape == (len(spec2.names()),) == (61,) and np.all(np.isfinite(v2))
-    with pytest.raises(ValueError, match="nperseg"):
+    with pytest.raises(ConfigError, match=_not_allowed("features.nperseg", "512")):
         F.window_features(acc[:100], fs, spec, speed_ms=20.0)
 
 
@@ -129,26 +140,42 @@ def test_sleeper_lines_removed_and_masked():
     assert abs(off["f_peak_hz"] - 27.0) < 2.0
 
 
-def test_feature_spec_errors():
-    with pytest.raises(ValueError, match="features.band_width_hz"):
-        F.FeatureSpec(band_width_hz=7.0)
-    with pytest.raises(ValueError, match="features.nperseg"):
-        F.FeatureSpec(nperseg=4)
-    with pytest.raises(ValueError, match="unknown key"):
-        F.FeatureSpec.from_config({"bogus": 1})
-    with pytest.raises(ValueError, match="features.band_width_hz"):  # finer than fs/nperseg
-        F.FeatureSpec(nperseg=64, band_width_hz=5.0).check_sampling(1000.0)
-    with pytest.raises(ValueError, match="Nyquist"):
-        F.FeatureSpec(band_max_hz=600.0).check_sampling(1000.0)
-    with pytest.raises(ValueError, match="features.notch_ratio"):
-        F.FeatureSpec(notch_ratio=(0.9, 1.2))
-    with pytest.raises(ValueError, match="features.shape_width_hz"):
-        F.FeatureSpec(shape_width_hz=5.0)
+@pytest.mark.parametrize("values, key, shown", [
+    ({"band_width_hz": 7.0}, "features.band_width_hz", "7.0"),  # 100 Hz is no whole number of 7 Hz bands
+    ({"shape_width_hz": 5.0}, "features.shape_width_hz", "5.0"),
+    ({"nperseg": 4}, "features.nperseg", "4"),
+    ({"nperseg": 512.5}, "features.nperseg", "512.5"),
+    ({"band_min_hz": 50.0, "band_max_hz": 40.0}, "features.band_max_hz", "40.0"),
+    ({"notch_ratio": [0.9, 1.2]}, "features.notch_ratio", "[0.9, 1.2]"),
+    ({"peak_band_hz": [45.0, 12.0]}, "features.peak_band_hz", "[45.0, 12.0]"),
+    ({"smooth_bins": 0}, "features.smooth_bins", "0"),
+    ({"sleeper_mask_hz": -1.0}, "features.sleeper_mask_hz", "-1.0"),
+    ({"axle_average": "maybe"}, "features.axle_average", "'maybe'"),
+    ({"bogus": 1}, "features.bogus", "1"),  # unknown key
+])
+def test_feature_spec_errors(values, key, shown):
+    with pytest.raises(ConfigError, match=_not_allowed(key, shown)):
+        build(F.FeatureSpec, values, "features")
+
+
+def test_feature_spec_sampling_errors():
+    with pytest.raises(ConfigError, match=_not_allowed("features.band_width_hz", "5")):  # finer than fs/nperseg
+        build(F.FeatureSpec, {"nperseg": 64}, "features").check_sampling(1000.0)
+    with pytest.raises(ConfigError, match=_not_allowed("features.band_max_hz", "600") + ".*Nyquist"):
+        build(F.FeatureSpec, {"band_max_hz": 600.0}, "features").check_sampling(1000.0)
+    build(F.FeatureSpec, {}, "features").check_sampling(1000.0)  # the defaults fit 1 kHz
+
+
+def test_schema_defaults_match_train_yaml():
+    with initialize_config_dir(version_base="1.3", config_dir=str(CONF)):
+        config = build(TrainConfig, compose("train"))
+    assert config.features == F.FeatureSpec() and config.window == W.WindowConfig()
+    assert set(config.model) == {"ridge", "gbrt"} and config.model["gbrt"].regressor["random_state"] == config.seed
 
 
 def test_build_feature_table(synth_root):
-    cfg = {"label": "f1_hz", "window": {"length_m": 50.0, "hop_m": 25.0}, "features": {}}
-    X, y, groups, meta = F.build_feature_table(synth_root, cfg)
+    window = W.WindowConfig(length_m=50.0, hop_m=25.0)
+    X, y, groups, meta = F.build_feature_table(synth_root, "f1_hz", window)
     names = F.FeatureSpec().names()
     assert X.shape == (len(y), len(names)) == (len(meta), 62)
     assert X.dtype == np.float64 and np.all(np.isfinite(X)) and np.all(np.isfinite(y))
@@ -171,10 +198,11 @@ def test_build_feature_table(synth_root):
     fp = X[:, names.index("f_peak_hz")]
     assert np.corrcoef(fp, y)[0, 1] > 0.5 and np.median(np.abs(fp - y)) < 6.0
     # other label
-    _, y2, _, _ = F.build_feature_table(synth_root, {**cfg, "label": "fsim_hz"})
+    _, y2, _, _ = F.build_feature_table(synth_root, "fsim_hz", window)
     np.testing.assert_allclose(y2, 0.97 * y, rtol=1e-5)
     # per-axle samples: 4x as many, same windows
-    X4, y4, g4, meta4 = F.build_feature_table(synth_root, {**cfg, "features": {"axle_average": False}}, run_ids=[0, 1])
+    X4, y4, g4, meta4 = F.build_feature_table(synth_root, "f1_hz", window, F.FeatureSpec(axle_average=False),
+                                              run_ids=[0, 1])
     assert len(meta4) == 4 * int((meta["run_id"] < 2).sum()) and set(meta4["axle"]) == {1, 2, 3, 4}
     assert np.all(np.isfinite(X4))
 
@@ -185,16 +213,18 @@ def test_build_feature_table(synth_root):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_split_runs_disjoint(seed):
     groups = np.repeat(np.arange(8), 5)
-    train, test = T.split_runs(groups, 0.25, seed)
+    train, test = E.split_runs(groups, 0.25, seed)
     assert len(test) == 2 and len(train) == 6
     assert not set(train) & set(test) and set(train) | set(test) == set(range(8))
-    assert T.split_runs(groups, 0.25, seed) == (train, test)  # deterministic
-    assert T.split_runs(groups, 0.9, seed)[0]  # always >= 1 training run
-    assert T.split_runs(groups, test_run_ids=[3]) == ([0, 1, 2, 4, 5, 6, 7], [3])
-    with pytest.raises(ValueError, match="split.test_run_ids"):
-        T.split_runs(groups, test_run_ids=[99])
+    assert E.split_runs(groups, 0.25, seed) == (train, test)  # deterministic
+    assert E.split_runs(groups, 0.9, seed)[0]  # always >= 1 training run
+    assert E.split_runs(groups, test_run_ids=[3]) == ([0, 1, 2, 4, 5, 6, 7], [3])
+    with pytest.raises(ConfigError, match=_not_allowed("split.test_run_ids", "[99]")):
+        E.split_runs(groups, test_run_ids=[99])
+    with pytest.raises(ConfigError, match=_not_allowed("split.test_run_ids", "[0, 1, 2, 3, 4, 5, 6, 7]")):
+        E.split_runs(groups, test_run_ids=list(range(8)))  # nothing left to train on
     with pytest.raises(ValueError, match=">= 2 runs"):
-        T.split_runs(np.zeros(5, dtype=int), 0.25)
+        E.split_runs(np.zeros(5, dtype=int), 0.25)
 
 
 # ---------------------------------------------------------------------- end to end
@@ -212,9 +242,6 @@ def test_end_to_end_outputs(trained, synth_root):
     m = json.loads((out / "metrics.json").read_text())
     assert m == json.loads(json.dumps(metrics))
     assert set(m["models"]) == {"dummy", "physics_peak", "physics_calibrated", "ridge", "gbrt"}
-    for v in m["models"].values():
-        assert {"mae_hz", "rmse_hz", "r2", "mape_pct"} <= set(v)
-        assert v["rmse_hz"] >= v["mae_hz"] > 0
     ds = m["dataset"]
     assert ds["path"] == str(synth_root) and ds["n_runs_used"] == N_RUNS
     assert ds["n_windows"] == ds["n_windows_train"] + ds["n_windows_test"]
@@ -224,6 +251,12 @@ def test_end_to_end_outputs(trained, synth_root):
     assert not set(tr) & set(te) and sorted(tr + te) == list(range(N_RUNS)) and len(te) == 2
     pred = pd.read_parquet(out / "predictions.parquet")
     assert set(pred["run_id"]) == set(te) and len(pred) == ds["n_windows_test"]
+    # the metrics are those of the held-out predictions written beside them
+    for name, v in m["models"].items():
+        assert {"mae_hz", "rmse_hz", "r2", "mape_pct"} <= set(v)
+        err = pred[f"pred_{name}"] - pred["y_true"]
+        np.testing.assert_allclose([v["mae_hz"], v["rmse_hz"]], [err.abs().mean(), np.sqrt((err ** 2).mean())],
+                                   rtol=1e-9)
     # the learned models beat the dummy on held-out runs
     dummy = m["models"]["dummy"]["mae_hz"]
     for name in ("ridge", "gbrt"):
@@ -232,7 +265,8 @@ def test_end_to_end_outputs(trained, synth_root):
     # the saved model reproduces the held-out predictions
     bundle = joblib.load(out / "model.joblib")
     assert bundle["name"] == m["best_model"] and bundle["feature_names"] == m["feature_names"]
-    X, y, groups, meta = F.build_feature_table(synth_root, m["config"])
+    stored = build(TrainConfig, m["config"])  # the stored config is a valid config
+    X, y, groups, meta = F.build_feature_table(synth_root, stored.label, stored.window, stored.features)
     mask = np.isin(groups, te)
     np.testing.assert_allclose(bundle["pipeline"].predict(X[mask]), pred[f"pred_{bundle['name']}"])
 
@@ -266,7 +300,7 @@ def test_cli(synth_root, tmp_path):
     assert "best model ridge" in (proc.stdout + proc.stderr)
     # estimators pickled by the CLI load in another process (not bound to __main__)
     bundle = joblib.load(tmp_path / "cli" / "models" / "physics_calibrated.joblib")
-    assert type(bundle["pipeline"][-1]) is F.PeakFrequencyRegressor
+    assert type(bundle["pipeline"][-1]) is E.PeakFrequencyRegressor
 
 
 # -------------------------------------------------------------------------- errors
@@ -274,36 +308,71 @@ def test_cli(synth_root, tmp_path):
 
 def test_missing_dataset_names_path(tmp_path):
     missing = tmp_path / "nope"
-    with pytest.raises(FileNotFoundError, match=str(missing)):
+    with pytest.raises(ConfigError, match=_not_allowed("dataset_dir", repr(str(missing)))):
         T.run(_cfg(missing, tmp_path / "out"))
     empty = tmp_path / "empty"
     empty.mkdir()
-    with pytest.raises(D.NotADatasetError, match=str(empty)):
+    with pytest.raises(ConfigError, match=_not_allowed("dataset_dir", repr(str(empty)))):
         T.run(_cfg(empty, tmp_path / "out"))
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("override, key", [
-    ("label=h_su_m", "label='h_su_m'"),
-    ("window.hop_m=0", "window.hop_m=0"),
-    ("window.hop_m=-1", "window.hop_m=-1"),
-    ("window.length_m=5000", "window.length_m=5000"),
-    ("window.length_m=290", "window.length_m=290"),  # shorter than the run, longer than the axles' common span
-    ("window.length_m=1", "window.length_m=1"),  # too few samples for nperseg
-    ("split.test_fraction=1.0", "split.test_fraction=1.0"),
-    ("split.cv_folds=1", "split.cv_folds=1"),
-    ("model.ridge.scaler=minmax", "model.ridge.scaler='minmax'"),
-    ("features.band_width_hz=0.5", "features.band_width_hz=0.5"),
-    ("label_max_hz=-3", "label_max_hz=-3"),
+@pytest.mark.parametrize("override, key, shown", [
+    ("label=h_su_m", "label", "'h_su_m'"),
+    ("window.hop_m=0", "window.hop_m", "0"),
+    ("window.hop_m=-1", "window.hop_m", "-1"),
+    ("window.length_m=5000", "window.length_m", "5000"),
+    ("window.length_m=290", "window.length_m", "290"),  # shorter than the run, longer than the axles' common span
+    ("window.length_m=1", "window.length_m", "1"),  # too few samples for nperseg
+    ("split.test_fraction=1.0", "split.test_fraction", "1.0"),
+    ("split.test_run_ids=[99]", "split.test_run_ids", "[99]"),
+    ("split.cv_folds=1", "split.cv_folds", "1"),
+    ("split.cv_folds=9", "split.cv_folds", "9"),  # more folds than training runs
+    ("model.ridge.scaler=minmax", "model.ridge.scaler", "'minmax'"),
+    ("model.ridge.regressor._target_=sklearn.linear_model.Nope", "model.ridge.regressor._target_", "'sklearn"),
+    ("+model.ridge.regressor.bogus_kw=3", "model.ridge.regressor", "{'_target_': 'sklearn.linear_model.Ridge'"),
+    ("model=[]", "model", "{}"),
+    ("features.band_width_hz=0.5", "features.band_width_hz", "0.5"),  # finer than fs/nperseg
+    ("features.nperseg=4", "features.nperseg", "4"),
+    ("label_max_hz=-3", "label_max_hz", "-3"),
+    ("name=a/b", "name", "'a/b'"),
+    ("name=.hidden", "name", "'.hidden'"),
+    ("n_jobs=0", "n_jobs", "0"),
 ])
-def test_config_errors(synth_root, tmp_path, override, key):
-    with pytest.raises(ValueError, match=key.replace(".", r"\.")) as exc:
+def test_config_errors(synth_root, tmp_path, override, key, shown):
+    with pytest.raises(ConfigError, match=_not_allowed(key, shown)) as exc:
         T.run(_cfg(synth_root, tmp_path, override))
-    assert "allowed" in str(exc.value) or "must" in str(exc.value) or "raise" in str(exc.value)
+    assert exc.value.key == key and "\n" not in str(exc.value)
     assert not (tmp_path / "baseline").exists()
+
+
+@pytest.mark.parametrize("model, key, shown", [
+    ({"dummy": {"regressor": {"_target_": "sklearn.linear_model.Ridge"}}}, "model", "'dummy'"),  # a baseline's name
+    ({"knn": {"scaler": "none"}}, "model.knn.regressor", "None"),  # required
+    ({"knn": {"regressor": {"n_neighbors": 5}}}, "model.knn.regressor._target_", "None"),
+])
+def test_model_entry_rules(model, key, shown):
+    """Rules of a model file in conf/model/ (a new entry cannot be added by a command-line override)."""
+    with pytest.raises(ConfigError, match=_not_allowed(key, shown)):
+        build(TrainConfig, {"model": model})
 
 
 def test_too_few_ok_runs(tmp_path):
     root = write_synthetic_dataset(tmp_path / "ds", n_runs=2, length_m=150.0, failed=(1,))
-    with pytest.raises(ValueError, match=r"split: need >= 2 .*status 'ok'.*got 1 \(\[0\]\)"):
+    with pytest.raises(ConfigError, match=_not_allowed("dataset_dir") + r": .*>= 2 complete runs.*it has 1 \(\[0\]\)"):
         T.run(_cfg(root, tmp_path / "out"))
+
+
+@pytest.mark.parametrize("override, key", [("label=f2_hz", "label"), ("window.length_m=-1", "window.length_m")])
+def test_cli_config_error_exit_2_before_any_folder(tmp_path, override, key):
+    """A bad value on the command line: exit code 2, one line on stderr naming the key, and
+    neither Hydra's run folder nor the output folder is created."""
+    logs, data = tmp_path / "logs", tmp_path / "data"
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipeline.train", override, f"paths.log_dir={logs}", f"paths.data_dir={data}"],
+        cwd=REPO, capture_output=True, text=True, timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and re.match(rf"error: {_not_allowed(key)}", lines[0]), proc.stderr
+    assert not logs.exists() and not data.exists()

@@ -9,9 +9,11 @@ import numpy as np
 import pandas as pd
 from hydra import compose, initialize_config_dir
 
-from pipeline.learning import features as F
-from pipeline.learning import app as T
+from pipeline.config.typed import build
 from pipeline.generation.app import generate
+from pipeline.learning import app as T
+from pipeline.learning import features as F
+from pipeline.learning.schema import TrainConfig
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
 
@@ -25,11 +27,19 @@ def test_train_on_generated_dataset(tmp_path):
                                            "name=real", "plots.n_psd_windows=1"])
     ok, _ = F.ok_run_ids(root)
     assert len(ok) >= 2, f"need >= 2 ok runs, got {ok}"
-    X, y, groups, meta = F.build_feature_table(root, tcfg)
-    names = F.FeatureSpec.from_config(tcfg.features).names()
+    config = build(TrainConfig, tcfg)
+    X, y, groups, meta = F.build_feature_table(root, config.label, config.window, config.features)
+    names = config.features.names()
     assert X.shape == (len(y), len(names)) and len(y) > 0 and np.all(np.isfinite(X)) and np.all(np.isfinite(y))
     assert set(groups) == set(ok) and (meta["axle"] == 0).all()
-    assert 10.0 < float(np.median(X[:, names.index("f_peak_hz")])) < 50.0  # in the subgrade band
+    # The subgrade peak of the MBS spectra tracks f1 run by run: every run's median peak is
+    # within 25 % of its label (measured 10-16 %, the peak sits ~10 % below f1). The runs'
+    # labels spread by more than 5/3 (measured 17-36 Hz), so no single frequency is within
+    # 25 % of them all: a search stuck on one frequency (band edge, sleeper line) fails.
+    peak = pd.Series(X[:, names.index("f_peak_hz")]).groupby(groups).median()
+    label = pd.Series(y).groupby(groups).median()
+    assert label.max() > 5 / 3 * label.min(), label
+    assert ((peak - label).abs() < 0.25 * label).all(), pd.DataFrame({"f_peak_hz": peak, "label": label})
 
     metrics = T.run(tcfg)
     out = tmp_path / "models" / "real"
@@ -37,6 +47,9 @@ def test_train_on_generated_dataset(tmp_path):
     assert m["models"] == json.loads(json.dumps(metrics["models"]))
     for name in ("dummy", "physics_peak", "physics_calibrated", "ridge", "gbrt"):
         assert np.isfinite(m["models"][name]["mae_hz"]) and np.isfinite(m["models"][name]["rmse_hz"])
+    # on the held-out run the calibrated peak is far closer than the mean of the training
+    # labels (measured MAE 1.1 Hz vs 6.8 Hz)
+    assert m["models"]["physics_calibrated"]["mae_hz"] < 0.5 * m["models"]["dummy"]["mae_hz"], m["models"]
     tr, te = m["split"]["train_run_ids"], m["split"]["test_run_ids"]
     assert tr and te and not set(tr) & set(te) and sorted(tr + te) == ok
     pred = pd.read_parquet(out / "predictions.parquet")

@@ -1,4 +1,4 @@
-# Track infrastructure, paper Table 3 with the DESIGN.md fix: k_i,su = 257 kN/mm.
+# Track infrastructure, paper Table 3 with one fix (docs/model.md): k_i,su = 257 kN/mm.
 # One set (sleeper, ballast cylinder, subgrade cylinder) travels under each axle.
 sleeper_mass_kg: 330.0
 rail_mass_per_set_kg: 0.0             # rails belong to the sleeper body; add rail mass here if wanted

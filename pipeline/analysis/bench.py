@@ -134,7 +134,8 @@ def parse_args(argv=None) -> DictConfig:
                              "dataset_overrides": args.dataset, "output": args.output})
 
 
-def main(argv=None) -> dict:
+def main(argv=None) -> None:
+    """``python -m pipeline.bench [--options]``: run, print the summary, write the JSON."""
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     cfg = parse_args(argv)
     result = run_benchmark(cfg)
@@ -147,7 +148,6 @@ def main(argv=None) -> dict:
     print(f"dataset n_jobs=1 {result['dataset']['wall_s_n_jobs_1']:.1f} s, n_jobs=2 "
           f"{result['dataset']['wall_s_n_jobs_2']:.1f} s: parallel efficiency {result['parallel_efficiency']:.2f}")
     print(f"wrote {out}")
-    return result
 
 
 if __name__ == "__main__":

@@ -4,7 +4,8 @@ Before Hydra starts (and before it creates a run folder), every job's configurat
 composed and checked: an unknown key or group option, a wrong type, a value out of range
 or a broken rule is printed as one line, ``error: key = value is not allowed: ...``
 (with "did you mean ..." where a close name exists), and the command exits with code 2.
-In a multirun every combination of the sweep is checked first.
+In a multirun every combination of the sweep is checked first. While the task runs, a
+:class:`CommandFailed` is one line with exit code 1, Ctrl-C one line with exit code 130.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from hydra.errors import ConfigCompositionException, MissingConfigException, Ove
 from omegaconf import DictConfig
 from omegaconf.errors import OmegaConfBaseException
 
-from pipeline.config.checks import ConfigError, did_you_mean
+from pipeline.config.checks import CommandFailed, ConfigError, did_you_mean
 from pipeline.config.paths import CONF_DIR
 from pipeline.config.typed import build, from_omegaconf_error
 
@@ -99,9 +100,13 @@ def check_command(config_name: str, overrides: list[str], schema: type, multirun
         build(schema, cfg)
 
 
-def _fail(err: ConfigError) -> None:
+EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130
+
+
+def _fail(err: Exception, code: int = EXIT_CONFIG_ERROR) -> None:
     print(f"error: {err}", file=sys.stderr)
-    raise SystemExit(EXIT_CONFIG_ERROR)
+    raise SystemExit(code)
 
 
 def run_app(config_name: str, task: Callable[[DictConfig], Any], schema: type) -> None:
@@ -118,5 +123,11 @@ def run_app(config_name: str, task: Callable[[DictConfig], Any], schema: type) -
             task(cfg)
         except ConfigError as err:
             _fail(err)
+        except CommandFailed as err:
+            _fail(err, EXIT_FAILED)
 
-    hydra.main(version_base="1.3", config_path=CONF_DIR, config_name=config_name)(job)()
+    try:
+        hydra.main(version_base="1.3", config_path=CONF_DIR, config_name=config_name)(job)()
+    except KeyboardInterrupt as err:
+        print(str(err) or "interrupted", file=sys.stderr)
+        raise SystemExit(EXIT_INTERRUPTED) from None

@@ -29,6 +29,7 @@ from typing import Any
 
 __all__ = [
     "ConfigError",
+    "CommandFailed",
     "config_error",
     "did_you_mean",
     "number",
@@ -57,6 +58,11 @@ class ConfigError(ValueError):
     def __init__(self, key: str, value: Any, allowed: str):
         self.key, self.value, self.allowed = key, value, allowed
         super().__init__(f"{key} = {_show(value)} is not allowed: {allowed}")
+
+
+class CommandFailed(RuntimeError):
+    """A command that cannot finish for a reason the user can act on (printed as one line,
+    exit code 1): a dataset locked by another writer, runs that failed."""
 
 
 def config_error(key: str, value: Any, allowed: str) -> ConfigError:

@@ -14,30 +14,33 @@ Per-run seeds come from ``dataset.seed`` and the run index, so the data do not d
 
 from __future__ import annotations
 
-import contextlib
-import json
 import logging
 import os
 import shutil
 from pathlib import Path
 
 import joblib
-from hydra.core.hydra_config import HydraConfig
-from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from pipeline import storage as dataset
+from pipeline import storage
 from pipeline.config.app import run_app
+from pipeline.config.checks import CommandFailed, ConfigError
 from pipeline.config.typed import build
+from pipeline.generation.folder import data_config, dataset_dir, prepare, swap_in
 from pipeline.generation.overview import plot_run
-from pipeline.generation.run import execute_run, read_records, run_seed
+from pipeline.generation.pool import LOCAL_BACKENDS, PoolBroken, run_all, worker_count
+from pipeline.generation.run import execute_run, run_seed
 from pipeline.generation.schema import GenerateConfig
-from pipeline.storage.atomic import atomic_write
+from pipeline.storage.lock import dataset_lock
 
 log = logging.getLogger(__name__)
 
-CONFIG_FILE = Path("meta") / "config.json"
+#: measured by ``make bench`` (README): bytes per signal and profile row, track km per core-minute
+SIGNAL_BYTES_PER_ROW = 40.0
+PROFILE_BYTES_PER_ROW = 60.0
+KM_PER_CORE_MINUTE = 20.0
+N_AXLES = 4
 
 
 def load_config(cfg: DictConfig | dict) -> GenerateConfig:
@@ -45,132 +48,123 @@ def load_config(cfg: DictConfig | dict) -> GenerateConfig:
     return build(GenerateConfig, cfg)
 
 
-def dataset_dir(cfg: DictConfig) -> Path:
-    """``<root>/<name>``, and in a Hydra multirun ``<root>/<name>/<job overrides>``.
-
-    The job folder names the overrides that decide the data (not where it goes, nor the
-    pool), e.g. ``data/datasets/small/sim.speed_kmh=60``.
-    """
-    ds = cfg.dataset
-    folder = Path(ds.root) / ds.name
-    if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
-        where = ("dataset=", "dataset.root=", "dataset.name=", "dataset.overwrite=", "pool", "hydra")
-        overrides = [o.lstrip("+~") for o in HydraConfig.get().overrides.task if not o.lstrip("+~").startswith(where)]
-        folder = folder / (",".join(sorted(overrides)).replace("/", "_") or f"job{HydraConfig.get().job.num}")
-    return folder
+def estimate(config: GenerateConfig, n_runs: int, n_jobs: int) -> dict[str, float]:
+    """Rows, bytes on disk and wall time of ``n_runs`` runs (from the measured rates)."""
+    sim = config.sim
+    slowest_ms = (sim.speed_kmh - sim.speed_spread_kmh) / 3.6
+    travel_m = sim.lead_in_m + sim.length_m + config.vehicle.bogie_centre_distance_m + config.vehicle.wheelbase_m
+    rows = n_runs * N_AXLES * travel_m / slowest_ms * sim.output_rate_hz
+    profile_bytes = n_runs * (sim.length_m / sim.profile_dx_m + 1) * PROFILE_BYTES_PER_ROW
+    minutes = n_runs * sim.length_m / 1000.0 / KM_PER_CORE_MINUTE / max(n_jobs, 1)
+    return {"rows": rows, "bytes": rows * SIGNAL_BYTES_PER_ROW + profile_bytes, "minutes": minutes}
 
 
-def _simulation_config(cfg: dict) -> dict:
-    """The part of the config that decides the data (not where it goes or how fast)."""
-    return {k: v for k, v in cfg.items() if k not in ("pool",)} | {
-        "dataset": {k: v for k, v in cfg["dataset"].items() if k not in ("root", "overwrite")}}
+def _check_disk(folder: Path, need_bytes: float) -> None:
+    probe = next(p for p in (folder, *folder.parents) if p.exists())
+    free = shutil.disk_usage(probe).free
+    if free < need_bytes:
+        raise ConfigError("dataset.n_runs", None, f"the dataset needs about {need_bytes / 1e9:.2f} GB, only "
+                                                  f"{free / 1e9:.2f} GB are free on {probe}")
 
 
-def prepare_folder(root: Path, cfg: dict) -> dict[int, dict]:
-    """Create or resume the dataset folder; returns the records of runs already done."""
-    wanted = _simulation_config(cfg)
-    stored = root / CONFIG_FILE
-    if cfg["dataset"].get("overwrite") and root.exists():
-        shutil.rmtree(root)
-    if stored.exists():
-        previous = json.loads(stored.read_text())
-        previous["dataset"].pop("n_runs", None)
-        now = json.loads(json.dumps(wanted))
-        now["dataset"].pop("n_runs", None)
-        if previous != now:
-            raise ValueError(f"dataset folder {root} holds a dataset made with another configuration; "
-                             "choose another dataset.name or set dataset.overwrite=true")
-    elif root.exists() and any(root.iterdir()):
-        raise ValueError(f"{root} exists and is not a dataset of this generator; choose another dataset.name "
-                         "or set dataset.overwrite=true")
-    atomic_write(stored, lambda p: p.write_text(json.dumps(wanted, indent=1)))
-    done = dataset.completed_run_ids(root)
-    return {rid: r for rid, r in read_records(root).items() if r["status"] == "failed" or rid in done}
+def _n_workers(pool, n_todo: int) -> int:
+    wanted = worker_count(pool.n_jobs)
+    if pool.backend not in LOCAL_BACKENDS or pool.address:
+        return wanted
+    cores = os.cpu_count() or 1
+    n = max(1, min(wanted, cores, n_todo))
+    if n < wanted:
+        log.info("pool.n_jobs = %d capped at %d (%d cores, %d runs to do)", pool.n_jobs, n, cores, n_todo)
+    return n
 
 
-def _workers(n_jobs: int) -> int:
-    """joblib's n_jobs convention: -1 is all cores, -2 all but one, ..."""
-    return n_jobs if n_jobs > 0 else max((os.cpu_count() or 1) + 1 + n_jobs, 1)
+class GenerationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a generation: the finished runs are kept, the message says how to resume."""
 
 
-@contextlib.contextmanager
-def pool_backend(pool: dict):
-    """joblib's backend for ``pool``: loky on this machine, or a dask / Ray cluster
-    (local, or the one at ``pool.address``). One level of parallelism: runs only."""
-    backend, address, n_jobs = pool["backend"], pool.get("address"), pool["n_jobs"]
-    with contextlib.ExitStack() as stack:
-        if backend == "dask":
-            from distributed import Client, LocalCluster
-
-            if not address:
-                address = stack.enter_context(LocalCluster(
-                    n_workers=_workers(n_jobs), threads_per_worker=1, processes=True, dashboard_address=None,
-                    silence_logs=logging.WARNING))
-            stack.enter_context(Client(address))
-        elif backend == "ray":
-            import ray
-            from ray.util.joblib import register_ray
-
-            register_ray()
-            if not ray.is_initialized():
-                ray.init(address=address, num_cpus=None if address else _workers(n_jobs), include_dashboard=False,
-                         log_to_driver=False, configure_logging=False)
-                stack.callback(ray.shutdown)
-        stack.enter_context(joblib.parallel_config(backend=backend))
-        yield
-
-
-def stream_results(jobs: list, pool: dict):
-    """Run ``jobs`` in the current joblib backend, yielding each record as its run ends.
-
-    Ray's joblib backend only returns whole lists: there the jobs go in batches of
-    2 x n_jobs, so progress still shows and memory holds one batch of records.
-    """
-    parallel = joblib.Parallel(n_jobs=pool["n_jobs"],
-                               return_as="list" if pool["backend"] == "ray" else "generator_unordered")
-    if pool["backend"] != "ray":
-        yield from parallel(jobs)
-        return
-    batch = 2 * _workers(pool["n_jobs"])
-    for start in range(0, len(jobs), batch):
-        yield from parallel(jobs[start:start + batch])
+class RunsFailed(CommandFailed):
+    """Some runs failed (recorded in runs.parquet, or transient and retried on resume)."""
 
 
 def generate(cfg: DictConfig, progress: bool = True) -> Path:
-    """Check, simulate (resuming), and write the dataset; returns its folder."""
+    """Check, simulate (resuming), and write the dataset; returns its folder.
+
+    Raises :class:`RunsFailed` when a run failed (unless ``dataset.allow_failures``),
+    :class:`GenerationInterrupted` on Ctrl-C, :class:`ConfigError` before any work.
+    """
     config = load_config(cfg)
     plain = OmegaConf.to_container(cfg, resolve=True)
-    plain.pop("paths", None)
-    root = dataset_dir(cfg)
-    records = prepare_folder(root, plain)
-    n_runs = plain["dataset"]["n_runs"]
-    todo = [rid for rid in range(n_runs) if rid not in records]
-    log.info("dataset %s: %d runs, %d already done, %d to simulate", root, n_runs, len(records), len(todo))
-    dataset.write_info(root, plain, _counts(records, root), extra={"status": "incomplete"})
-    seed = plain["dataset"]["seed"]
-    jobs = [joblib.delayed(execute_run)(config, rid, run_seed(seed, rid), str(root)) for rid in todo]
-    if todo:
-        with tqdm(total=len(todo), desc=f"drive-by runs ({root.name})", unit="run", disable=not progress) as bar:
-            with pool_backend(plain["pool"]):
-                for record in stream_results(jobs, plain["pool"]):
-                    records[record["run_id"]] = record
-                    bar.set_postfix(failed=sum(r["status"] == "failed" for r in records.values()))
-                    bar.update()
-    runs = [records[rid] for rid in sorted(records) if rid < n_runs]
-    dataset.write_runs_table(root, runs)
-    counts = _counts({r["run_id"]: r for r in runs}, root)
-    dataset.write_info(root, plain, counts, extra={"status": "complete"})
-    ok = [r["run_id"] for r in runs if r["status"] == "ok"]
-    if ok:
-        log.info("quick look at run %d: %s", ok[0], plot_run(root, ok[0], root / "meta" / "overview.png"))
+    folder = dataset_dir(cfg)
+    wanted = data_config(plain)
+    n_runs = config.dataset.n_runs
+    with dataset_lock(folder):
+        work, records = prepare(folder, wanted, bool(config.dataset.overwrite))
+        todo = [rid for rid in range(n_runs) if rid not in records]
+        n_jobs = _n_workers(config.pool, len(todo))
+        guess = estimate(config, len(todo), n_jobs)
+        log.info("dataset %s: %d runs, %d already done, %d to simulate: ~%.2g signal rows, ~%.0f MB, ~%.1f min "
+                 "on %d workers", folder, n_runs, len(records), len(todo), guess["rows"], guess["bytes"] / 1e6,
+                 guess["minutes"], n_jobs)
+        _check_disk(work, guess["bytes"])
+        storage.write_info(work, wanted, _counts(records), extra={"status": "incomplete"})
+        transient = _simulate(config, work, todo, records, n_jobs, progress)
+        runs = [records[rid] for rid in sorted(records)]
+        storage.write_runs_table(work, runs)
+        counts = _counts(records)
+        complete = not transient and len(runs) == n_runs
+        storage.write_info(work, wanted, counts, extra={"status": "complete" if complete else "incomplete"})
+        ok = [r["run_id"] for r in runs if r["status"] == "ok"]
+        if ok:
+            log.info("quick look at run %d: %s", ok[0], plot_run(work, ok[0], work / "meta" / "overview.png"))
+        if complete:
+            swap_in(work, folder)
     failed = [r for r in runs if r["status"] == "failed"]
     for r in failed:
         log.warning("run %d failed: %s", r["run_id"], r["error"])
-    log.info("wrote %s: %d ok, %d failed, %d signal rows", root, counts["n_ok"], counts["n_failed"], counts["n_signal_rows"])
-    return root
+    for r in transient:
+        log.warning("run %d did not finish (retried on the next run of the same command): %s", r["run_id"],
+                    r["error"])
+    log.info("wrote %s: %d ok, %d failed, %d not finished, %d signal rows", folder if complete else work,
+             counts["n_ok"], counts["n_failed"], len(transient), counts["n_signal_rows"])
+    if transient or (failed and not config.dataset.allow_failures):
+        raise RunsFailed(f"{len(failed)} of {n_runs} runs failed, {len(transient)} did not finish "
+                         f"({'dataset.allow_failures=true accepts failed runs; ' if failed else ''}"
+                         "run the same command to retry the unfinished ones)")
+    return folder
 
 
-def _counts(records: dict[int, dict], root: Path) -> dict[str, int]:
+def _simulate(config: GenerateConfig, work: Path, todo: list[int], records: dict, n_jobs: int,
+              progress: bool) -> list[dict]:
+    """Run ``todo`` in the pool, adding finished records; returns the transient failures."""
+    if not todo:
+        return []
+    seed, parent = config.dataset.seed, os.getpid() if config.pool.backend in LOCAL_BACKENDS else None
+    transient: list[dict] = []
+
+    def job(rid: int):
+        return joblib.delayed(execute_run)(config, rid, run_seed(seed, rid), str(work), parent)
+
+    with tqdm(total=len(todo), desc=f"drive-by runs ({work.name})", unit="run", disable=not progress) as bar:
+        try:
+            for record in run_all(todo, job, config.pool, n_jobs):
+                if record["status"] == "transient":
+                    transient.append(record)
+                else:
+                    records[record["run_id"]] = record
+                bar.set_postfix(failed=sum(r["status"] == "failed" for r in records.values()) + len(transient))
+                bar.update()
+        except KeyboardInterrupt:
+            storage.clean_temp_files(work, min_age_s=0.0)
+            done = len(records)
+            raise GenerationInterrupted(f"interrupted: {done} of {config.dataset.n_runs} runs done; "
+                                        "run the same command to resume") from None
+        except PoolBroken as err:
+            transient += [{"run_id": rid, "error": str(err)} for rid in todo if rid not in records
+                          and rid not in {t["run_id"] for t in transient}]
+    return transient
+
+
+def _counts(records: dict[int, dict]) -> dict[str, int]:
     n_ok = sum(r["status"] == "ok" for r in records.values())
     return {"n_runs": len(records), "n_ok": n_ok, "n_failed": len(records) - n_ok,
             "n_signal_rows": sum(int(r.get("n_samples", 0)) for r in records.values() if r["status"] == "ok")}

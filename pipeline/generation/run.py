@@ -11,6 +11,10 @@ error text; nothing of that run is left half-written.
 from __future__ import annotations
 
 import json
+import os
+import socket
+import sys
+import threading
 import time
 from pathlib import Path
 
@@ -124,17 +128,78 @@ def simulate_run(config: GenerateConfig, seed: int, scalars: dict, root: str | N
     return None
 
 
-def execute_run(config: GenerateConfig, run_id: int, seed: int, root: str) -> dict:
-    """Worker entry point: simulate, write the run's files and its record; never raises."""
+#: failures of the machine, not of the physics: never stored as a result, retried on resume
+TRANSIENT_ERRORS = (OSError, MemoryError)
+_watched_parent: list[int] = []
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """In a local worker: exit within a second once the generating process is gone."""
+    if _watched_parent or parent_pid == os.getpid():
+        return
+    _watched_parent.append(parent_pid)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            try:
+                os.kill(parent_pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:
+                pass
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
+def worker_id() -> str:
+    """Which process ran the run: ``<host>:<pid>`` plus the dask or Ray worker when there is one."""
+    where = f"{socket.gethostname()}:{os.getpid()}"
+    try:
+        from distributed import get_worker
+
+        return f"dask:{get_worker().address}/{where}"
+    except (ImportError, ValueError):
+        pass
+    ray = sys.modules.get("ray")
+    if ray is not None and ray.is_initialized():
+        return f"ray:{ray.get_runtime_context().get_worker_id()[:12]}/{where}"
+    return where
+
+
+def _discard(root: str, run_id: int) -> None:
+    """A failed run leaves no file behind (best effort: the disk may be what failed)."""
+    try:
+        dataset.remove_run(root, run_id)
+    except OSError:
+        pass
+
+
+def execute_run(config: GenerateConfig, run_id: int, seed: int, root: str, parent_pid: int | None = None) -> dict:
+    """Worker entry point: simulate, write the run's files and its record; never raises.
+
+    A physics failure (infeasible geometry, diverged solver, tensile contact) is recorded
+    with ``status = "failed"``; a transient one (:data:`TRANSIENT_ERRORS`: disk full, I/O,
+    memory) returns ``status = "transient"`` and writes no record, so a rerun retries it.
+    """
+    if parent_pid is not None:
+        _watch_parent(parent_pid)
     start = time.perf_counter()
-    record = {"run_id": int(run_id), "seed": int(seed), "status": "ok", "error": ""}
+    record = {"run_id": int(run_id), "seed": int(seed), "status": "ok", "error": "", "worker": worker_id()}
     scalars: dict = {}
     try:
         simulate_run(config, seed, scalars, root=root, run_id=run_id)
+    except TRANSIENT_ERRORS as err:
+        _discard(root, run_id)
+        return record | {"status": "transient", "error": f"{type(err).__name__}: {err}"}
     except Exception as err:  # noqa: BLE001 - a failed run is data, the pool goes on
+        _discard(root, run_id)
         record.update(status="failed", error=f"{type(err).__name__}: {err}")
     record.update(scalars)
     record["wall_s"] = time.perf_counter() - start
     path = record_path(Path(root), run_id)
-    atomic_write(path, lambda p: p.write_text(json.dumps(record, default=float)))
+    try:
+        atomic_write(path, lambda p: p.write_text(json.dumps(record, default=float)))
+    except TRANSIENT_ERRORS as err:
+        return record | {"status": "transient", "error": f"{type(err).__name__}: {err}"}
     return record

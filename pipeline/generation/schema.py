@@ -73,7 +73,8 @@ class DatasetConfig:
     n_runs: int = integer(8, ge=1, le=1_000_000, doc="number of runs")
     seed: int = integer(2026, ge=0, doc="dataset seed; per-run seeds derive from it")
     root: str = text("data/datasets", doc="folder holding the datasets")
-    overwrite: Any = flag(False, doc="replace an existing dataset of that name")
+    overwrite: Any = flag(False, doc="replace an existing dataset of that name (the old one stays until the new is complete)")
+    allow_failures: Any = flag(False, doc="exit 0 even when runs failed (they are recorded in runs.parquet)")
 
 
 @dataclass(kw_only=True)

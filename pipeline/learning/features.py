@@ -1,20 +1,19 @@
-"""Drive-by features: windows along the track and spectral features of the axle acceleration.
+"""Drive-by features: spectral features of the axle acceleration in windows along the track.
 
 Only the measured quantities are used as inputs: the axle vertical acceleration
 ``acc_ms2`` (its time base ``t_s`` and position ``x_m``), the run's train speed
 ``speed_ms`` from ``runs.parquet`` and the sleeper spacing ``L_sl`` of the dataset config
 (``infrastructure.sleeper_spacing_m`` in ``meta/info.json``). Track parameters
 (``h_su_m``, ``e_su_pa``, ...) never enter the features; the ground truth (``f1_hz`` or
-``fsim_hz``) only gives the label.
+``fsim_hz``) only gives the label (the columns: docs/data-format.md; how f1 and f_sim
+are computed along the track: docs/model.md, section 5).
 
-Windows
+Samples
 -------
-Per run, every axle's signal is cut into windows along the track: ``[x0, x0 + length_m)``
-with ``x0 = x_start + k * hop_m``, where ``x_start`` / ``x_end`` bound the stretch of track
-covered by *all* axles of the run; so each axle yields the same windows (same ``window``
-index, same stretch of track). With ``axle_average`` (default) a sample is one
-(run, window): the PSD is averaged over the four axles that passed that stretch (4x the
-averaging) and ``axle`` is 0 in the meta table; otherwise a sample is one (run, axle,
+The windows along the track come from :func:`pipeline.learning.windows.make_windows`
+(the same stretches of track for every axle). With ``axle_average`` (default) a sample is
+one (run, window): the PSD is averaged over the four axles that passed that stretch (4x
+the averaging) and ``axle`` is 0 in the meta table; otherwise a sample is one (run, axle,
 window). The label is the mean of the label column over the sample's rows.
 
 Spectrum
@@ -49,26 +48,27 @@ Feature vector (in this order, see :meth:`FeatureSpec.names`)
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, List
 
 import numpy as np
 import pandas as pd
 from scipy import signal as sps
 from scipy.ndimage import uniform_filter1d
-from sklearn.base import BaseEstimator, RegressorMixin
 
-from pipeline.storage import dataset as D
+from pipeline import storage as D
+from pipeline.config.checks import config_error, flag, integer, number, pair, validate
+from pipeline.learning.windows import WindowConfig, make_windows
 
 __all__ = [
     "LABELS",
     "FeatureSpec",
-    "make_windows",
     "remove_sleeper_lines",
     "window_psd",
     "mean_psd",
@@ -77,7 +77,6 @@ __all__ = [
     "ok_run_ids",
     "sleeper_spacing_m",
     "build_feature_table",
-    "PeakFrequencyRegressor",
 ]
 
 log = logging.getLogger(__name__)
@@ -91,88 +90,40 @@ _N_SLEEPER_LINES = 6  # sleeper lines n v / L_sl masked in the peak / notch sear
 # --------------------------------------------------------------------------- config
 
 
-def _get(cfg: Any, key: str, default: Any = None) -> Any:
-    if cfg is None:
-        return default
-    if isinstance(cfg, Mapping):
-        return cfg.get(key, default)
-    return getattr(cfg, key, default)
-
-
-def _pair(value: Any, key: str, lo_min: float = 0.0) -> tuple[float, float]:
-    v = tuple(float(x) for x in value)
-    if len(v) != 2 or not (lo_min <= v[0] < v[1]):
-        raise ValueError(f"features.{key}={list(value)!r}: need [lo, hi] with {lo_min:g} <= lo < hi")
-    return v
-
-
 def _edges(lo: float, hi: float, width: float) -> np.ndarray:
     return lo + width * np.arange(int(round((hi - lo) / width)) + 1)
 
 
-@dataclass(frozen=True)
+@dataclass(kw_only=True)
 class FeatureSpec:
-    """Feature settings (config group ``features``), see the module docstring."""
+    """Feature settings (``features``), see the module docstring."""
 
-    nperseg: int = 512
-    band_min_hz: float = 0.0
-    band_max_hz: float = 100.0
-    band_width_hz: float = 5.0
-    shape_band_hz: tuple[float, float] = (8.0, 80.0)
-    shape_width_hz: float = 2.0
-    peak_band_hz: tuple[float, float] = (12.0, 45.0)
-    notch_ratio: tuple[float, float] = (1.03, 1.4)
-    smooth_bins: int = 3
-    sleeper_harmonics: int = 6
-    sleeper_mask_hz: float = 5.0
-    axle_average: bool = True
-    use_speed: bool = True
+    nperseg: int = integer(512, ge=16, doc="Welch segment length [samples]; fs/nperseg is the resolution")
+    band_min_hz: float = number(0.0, ge=0, doc="absolute log band powers from ...")
+    band_max_hz: float = number(100.0, gt=0, doc="... to this frequency [Hz]")
+    band_width_hz: float = number(5.0, gt=0, doc="... in bands of this width [Hz]")
+    shape_band_hz: List[float] = pair([8.0, 80.0], ge=0, doc="spectral shape band [lo, hi] [Hz]")
+    shape_width_hz: float = number(2.0, gt=0, doc="shape bands of this width [Hz]")
+    peak_band_hz: List[float] = pair([12.0, 45.0], ge=0, doc="subgrade peak search band [lo, hi] [Hz]")
+    notch_ratio: List[float] = pair([1.03, 1.4], ge=1, doc="anti-resonance in (lo, hi] x the peak frequency")
+    smooth_bins: int = integer(3, ge=1, doc="moving average of the log-PSD [bins] for the peak/notch search")
+    sleeper_harmonics: int = integer(6, ge=0, doc="harmonics of 2 pi x / L_sl removed per axle window (0: off)")
+    sleeper_mask_hz: float = number(5.0, ge=0, doc="peak/notch search skips bins within this of n v / L_sl [Hz]")
+    axle_average: Any = flag(True, doc="one sample per (run, window), PSD averaged over the axles")
+    use_speed: Any = flag(True, doc="add speed_ms from runs.parquet")
 
-    def __post_init__(self) -> None:
-        for key in ("nperseg", "smooth_bins", "sleeper_harmonics"):
-            v = getattr(self, key)
-            lo = {"nperseg": 16, "smooth_bins": 1, "sleeper_harmonics": 0}[key]
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
-                raise ValueError(f"features.{key}={v!r}: must be an integer >= {lo}")
-        for key in ("band_width_hz", "shape_width_hz"):
-            if not (getattr(self, key) > 0):
-                raise ValueError(f"features.{key}={getattr(self, key)!r}: must be > 0")
-        if not (0 <= self.band_min_hz < self.band_max_hz):
-            raise ValueError(
-                f"features.band_min_hz={self.band_min_hz!r}, features.band_max_hz={self.band_max_hz!r}: "
-                "need 0 <= band_min_hz < band_max_hz"
-            )
-        if not (self.sleeper_mask_hz >= 0):
-            raise ValueError(f"features.sleeper_mask_hz={self.sleeper_mask_hz!r}: must be >= 0")
-        object.__setattr__(self, "shape_band_hz", _pair(self.shape_band_hz, "shape_band_hz"))
-        object.__setattr__(self, "peak_band_hz", _pair(self.peak_band_hz, "peak_band_hz"))
-        object.__setattr__(self, "notch_ratio", _pair(self.notch_ratio, "notch_ratio", lo_min=1.0))
-        for width, (lo, hi), key in ((self.band_width_hz, (self.band_min_hz, self.band_max_hz), "band_width_hz"),
-                                     (self.shape_width_hz, self.shape_band_hz, "shape_width_hz")):
-            n = (hi - lo) / width
-            if abs(n - round(n)) > 1e-6:
-                raise ValueError(
-                    f"features.{key}={width!r}: must divide the band {lo:g}-{hi:g} Hz into whole bands"
-                )
-
-    @classmethod
-    def from_config(cls, cfg: Any) -> "FeatureSpec":
-        if cfg is None:
-            return cls()
-        known = {f for f in cls.__dataclass_fields__}
-        keys = list(cfg.keys()) if hasattr(cfg, "keys") else []
-        unknown = [k for k in keys if k not in known]
-        if unknown:
-            raise ValueError(f"features: unknown key(s) {unknown}; allowed: {sorted(known)}")
-        kw = {k: _get(cfg, k) for k in keys}
-        for k in ("shape_band_hz", "peak_band_hz", "notch_ratio"):
-            if k in kw:
-                kw[k] = tuple(kw[k])
-        return cls(**kw)
+    def rules(self):
+        if self.band_min_hz >= self.band_max_hz:
+            yield "band_max_hz", self.band_max_hz, f"a number > features.band_min_hz ({self.band_min_hz:g})"
+            return
+        for key, (lo, hi) in (("band_width_hz", (self.band_min_hz, self.band_max_hz)),
+                              ("shape_width_hz", self.shape_band_hz)):
+            n = (hi - lo) / getattr(self, key)
+            if abs(n - round(n)) > 1e-6 or round(n) < 1:
+                yield key, getattr(self, key), f"a width that divides the band {lo:g}-{hi:g} Hz into whole bands"
 
     def to_dict(self) -> dict[str, Any]:
-        return {k: (list(v) if isinstance(v, tuple) else v)
-                for k, v in ((f, getattr(self, f)) for f in self.__dataclass_fields__)}
+        return dataclasses.asdict(self)
 
     @property
     def band_edges_hz(self) -> np.ndarray:
@@ -192,98 +143,22 @@ class FeatureSpec:
         return out
 
     def check_sampling(self, fs_hz: float, where: str = "") -> None:
-        """Errors for a sampling rate the bands cannot be resolved with."""
+        """:class:`~pipeline.config.checks.ConfigError` for bands a sampling rate cannot resolve."""
         nyq = fs_hz / 2.0
-        hi = max(self.band_max_hz, self.shape_band_hz[1], self.peak_band_hz[1] * self.notch_ratio[1])
-        if hi > nyq:
-            raise ValueError(
-                f"features.band_max_hz={self.band_max_hz:g} / shape_band_hz={list(self.shape_band_hz)} / "
-                f"peak_band_hz={list(self.peak_band_hz)} x notch_ratio: up to {hi:g} Hz, above the Nyquist "
-                f"frequency {nyq:g} Hz{where}; allowed: <= {nyq:g}"
-            )
+        reach = {"band_max_hz": self.band_max_hz, "shape_band_hz": self.shape_band_hz[1],
+                 "peak_band_hz": self.peak_band_hz[1] * self.notch_ratio[1]}
+        key = max(reach, key=reach.get)
+        if reach[key] > nyq:
+            what = " (peak_band_hz[1] x notch_ratio[1])" if key == "peak_band_hz" else ""
+            raise config_error(f"features.{key}", getattr(self, key),
+                               f"bands up to the Nyquist frequency {nyq:g} Hz{where}; it reaches "
+                               f"{reach[key]:g} Hz{what}")
         df = fs_hz / self.nperseg
         for key in ("band_width_hz", "shape_width_hz"):
             if getattr(self, key) < df:
-                raise ValueError(
-                    f"features.{key}={getattr(self, key):g}: narrower than the PSD resolution "
-                    f"fs/nperseg = {df:.3g} Hz{where}; raise features.nperseg or widen the bands"
-                )
-
-
-# --------------------------------------------------------------------------- windows
-
-
-def make_windows(signals: pd.DataFrame, length_m: float, hop_m: float) -> pd.DataFrame:
-    """Windows along the track of every (run, axle) block of ``signals``.
-
-    ``signals`` holds tidy rows (``axle``, ``x_m``, optionally ``run_id``) sorted by run,
-    axle and time, as :func:`pipeline.dataset.load` returns them; ``x_m`` must not decrease
-    within an axle. Returns one row per (run, axle, window) with ``run_id``, ``axle``,
-    ``window`` (index along the run, common to all axles), ``x_start_m``, ``x_end_m`` and
-    ``row_start`` / ``row_stop``: the half-open positional row range in ``signals`` of the
-    samples with ``x_start_m <= x_m < x_end_m``.
-    """
-    length_m = float(length_m)
-    hop_m = float(hop_m)
-    if not (math.isfinite(length_m) and length_m > 0):
-        raise ValueError(f"window.length_m={length_m!r}: must be a finite length > 0 m")
-    if not (math.isfinite(hop_m) and hop_m > 0):
-        raise ValueError(f"window.hop_m={hop_m!r}: must be a finite step > 0 m")
-    for c in ("axle", "x_m"):
-        if c not in signals.columns:
-            raise ValueError(f"make_windows: signals need column {c!r}; got {list(signals.columns)}")
-    n = len(signals)
-    run = signals["run_id"].to_numpy() if "run_id" in signals.columns else np.zeros(n, dtype=np.int64)
-    axle = signals["axle"].to_numpy()
-    x = signals["x_m"].to_numpy(dtype=np.float64)
-    key_change = np.flatnonzero((run[1:] != run[:-1]) | (axle[1:] != axle[:-1])) + 1
-    starts = np.concatenate([[0], key_change]) if n else np.empty(0, dtype=np.int64)
-    stops = np.concatenate([key_change, [n]]) if n else np.empty(0, dtype=np.int64)
-    blocks = list(zip(starts.tolist(), stops.tolist()))
-    seen: set[tuple[int, int]] = set()
-    for a, b in blocks:
-        k = (int(run[a]), int(axle[a]))
-        if k in seen:
-            raise ValueError(f"make_windows: signals of run {k[0]} axle {k[1]} are not contiguous; sort by run_id, axle, t_s")
-        seen.add(k)
-        if b - a > 1 and np.any(np.diff(x[a:b]) < 0):
-            raise ValueError(f"make_windows: x_m decreases along run {k[0]} axle {k[1]}; sort by t_s (train must run forward)")
-
-    rows = []
-    by_run: dict[int, list[tuple[int, int]]] = {}
-    for a, b in blocks:
-        by_run.setdefault(int(run[a]), []).append((a, b))
-    tol = 1e-9 * max(1.0, length_m)
-    for rid, rblocks in by_run.items():
-        x_start = max(x[a] for a, b in rblocks)
-        x_end = min(x[b - 1] for a, b in rblocks)
-        span = x_end - x_start
-        if length_m > span + tol:
-            raise ValueError(
-                f"window.length_m={length_m:g} is longer than run {rid}: the track covered by all its "
-                f"axles is {max(span, 0.0):.3f} m (x_m {x_start:.3f}..{x_end:.3f}); allowed: "
-                f"0 < window.length_m <= {max(span, 0.0):.3f}"
-            )
-        n_win = int(math.floor((span - length_m + tol) / hop_m)) + 1
-        x0 = x_start + hop_m * np.arange(n_win)
-        x1 = x0 + length_m
-        for a, b in rblocks:
-            xa = x[a:b]
-            r0 = a + np.searchsorted(xa, x0, side="left")
-            r1 = a + np.searchsorted(xa, x1, side="left")
-            # the last window ends exactly at the span's end: include that final sample
-            r1 = np.where(x1 >= x_end - tol, np.maximum(r1, a + np.searchsorted(xa, x1, side="right")), r1)
-            rows.append(pd.DataFrame({
-                "run_id": np.full(n_win, rid, dtype=np.int64),
-                "axle": np.full(n_win, int(axle[a]), dtype=np.int64),
-                "window": np.arange(n_win, dtype=np.int64),
-                "x_start_m": x0, "x_end_m": x1,
-                "row_start": r0.astype(np.int64), "row_stop": r1.astype(np.int64),
-            }))
-    if not rows:
-        return pd.DataFrame({c: np.empty(0, dtype=np.int64 if c not in ("x_start_m", "x_end_m") else np.float64)
-                             for c in ("run_id", "axle", "window", "x_start_m", "x_end_m", "row_start", "row_stop")})
-    return pd.concat(rows, ignore_index=True)
+                raise config_error(f"features.{key}", getattr(self, key),
+                                   f"a width >= the PSD resolution fs/nperseg = {df:.3g} Hz{where}: raise "
+                                   "features.nperseg or widen the bands")
 
 
 # -------------------------------------------------------------------------- features
@@ -308,7 +183,7 @@ def window_psd(acc: np.ndarray, fs_hz: float, nperseg: int = 512) -> tuple[np.nd
     if acc.ndim != 1:
         raise ValueError(f"window_psd: acc must be 1-D, got shape {acc.shape}")
     if acc.size < nperseg:
-        raise ValueError(f"window_psd: window has {acc.size} samples, fewer than features.nperseg={nperseg}")
+        raise config_error("features.nperseg", nperseg, f"a segment length <= the {acc.size} samples of the window")
     return sps.welch(acc, fs=fs_hz, window="hann", nperseg=nperseg, noverlap=nperseg // 2,
                      detrend="constant", scaling="density")
 
@@ -361,7 +236,7 @@ def peak_and_notch(f: np.ndarray, p: np.ndarray, spec: FeatureSpec, speed_ms: fl
     if cand.size == 0:
         cand = np.flatnonzero((f >= lo) & (f <= hi))
     if cand.size == 0:
-        raise ValueError(f"features.peak_band_hz={list(spec.peak_band_hz)}: no PSD bin inside the band")
+        raise config_error("features.peak_band_hz", spec.peak_band_hz, "a band holding at least one PSD bin")
     r0, r1 = spec.notch_ratio
     masked = np.where(keep, logp, np.inf)
     best = (-np.inf, 0, 0)
@@ -420,14 +295,16 @@ def window_features(acc: np.ndarray | Sequence[np.ndarray], fs_hz: float, spec: 
 
 
 def ok_run_ids(root: str | os.PathLike) -> tuple[list[int], pd.DataFrame]:
-    """Complete runs with status 'ok' (sorted) and the runs table. Errors name the path."""
+    """Complete runs with status 'ok' (sorted) and the runs table. A folder that is no
+    dataset is a :class:`~pipeline.config.checks.ConfigError` naming ``dataset_dir``."""
     r = Path(root)
     if not r.is_dir():
-        raise FileNotFoundError(f"dataset folder not found: {r} (set dataset_dir=<path of a generated dataset>)")
+        raise config_error("dataset_dir", str(r), "an existing dataset folder (written by pipeline.generate): "
+                           "no such folder")
     try:
         D.read_info(r)
     except D.NotADatasetError as exc:
-        raise D.NotADatasetError(f"{exc}; dataset_dir must point at a folder written by pipeline.generate") from exc
+        raise config_error("dataset_dir", str(r), f"a dataset folder written by pipeline.generate ({exc})") from None
     runs = D.load_runs(r)
     done = D.completed_run_ids(r)
     ok = sorted(int(i) for i in runs.loc[runs["status"] == "ok", "run_id"] if int(i) in done)
@@ -454,23 +331,23 @@ def _sampling_rate(t: np.ndarray) -> float:
 
 
 def _run_features(root: str, rid: int, speed_ms: float, label: str, gt_cols: list[str],
-                  length_m: float, hop_m: float, spec: FeatureSpec, spacing_m: float
+                  window: WindowConfig, spec: FeatureSpec, spacing_m: float
                   ) -> tuple[np.ndarray, np.ndarray, pd.DataFrame, int]:
     from threadpoolctl import threadpool_limits
 
     # many tiny least-squares fits: a threaded BLAS only adds overhead (~40x on a busy machine)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _run_features_1(root, rid, speed_ms, label, gt_cols, length_m, hop_m, spec, spacing_m)
+        return _run_features_1(root, rid, speed_ms, label, gt_cols, window, spec, spacing_m)
 
 
 def _run_features_1(root: str, rid: int, speed_ms: float, label: str, gt_cols: list[str],
-                    length_m: float, hop_m: float, spec: FeatureSpec, spacing_m: float
+                    window: WindowConfig, spec: FeatureSpec, spacing_m: float
                     ) -> tuple[np.ndarray, np.ndarray, pd.DataFrame, int]:
     cols = list(dict.fromkeys(_SIGNAL_INPUTS + [label, *gt_cols]))
     sig = D.load(root, run_ids=[rid], columns=cols)
     if sig.empty:
         raise ValueError(f"run {rid} of {root} has no signal rows")
-    win = make_windows(sig, length_m, hop_m)
+    win = make_windows(sig, window.length_m, window.hop_m)
     t = sig["t_s"].to_numpy(np.float64)
     x = sig["x_m"].to_numpy(np.float64)
     a0, b0 = int(win["row_start"].iloc[0]), int(win["row_stop"].iloc[0])
@@ -480,11 +357,10 @@ def _run_features_1(root: str, rid: int, speed_ms: float, label: str, gt_cols: l
         speed_ms = float(np.polyfit(t[a0:b0], x[a0:b0], 1)[0])
     counts = (win["row_stop"] - win["row_start"]).to_numpy()
     if counts.min() < spec.nperseg:
-        raise ValueError(
-            f"window.length_m={length_m:g}: windows of run {rid} hold only {int(counts.min())} samples "
-            f"(fs = {fs:g} Hz, speed {speed_ms:.3g} m/s), fewer than features.nperseg={spec.nperseg}; "
-            f"allowed: window.length_m >= {spec.nperseg / fs * speed_ms:.3g} m or a smaller nperseg"
-        )
+        raise config_error("window.length_m", window.length_m,
+                           f">= {spec.nperseg / fs * speed_ms:.3g} m, or a smaller features.nperseg: windows of "
+                           f"run {rid} hold only {int(counts.min())} samples (fs = {fs:g} Hz, speed "
+                           f"{speed_ms:.3g} m/s), fewer than features.nperseg = {spec.nperseg}")
     acc = sig["acc_ms2"].to_numpy(np.float64)
     gts = {c: sig[c].to_numpy(np.float64) for c in dict.fromkeys([label, *gt_cols])}
     win["n_samples"] = counts
@@ -518,28 +394,25 @@ def _run_features_1(root: str, rid: int, speed_ms: float, label: str, gt_cols: l
     return (np.asarray(X, dtype=np.float64).reshape(-1, d), np.asarray(y, dtype=np.float64), meta, n_bad)
 
 
-def build_feature_table(root: str | os.PathLike, cfg: Any, run_ids: list[int] | None = None
+def build_feature_table(root: str | os.PathLike, label: str = "f1_hz", window: WindowConfig | None = None,
+                        spec: FeatureSpec | None = None, run_ids: list[int] | None = None, n_jobs: int = 1
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, pd.DataFrame]:
-    """Feature table of a dataset, read through :func:`pipeline.dataset.load` one run at a time.
+    """Feature table of a dataset, read through :func:`pipeline.storage.load` one run at a time.
 
-    ``cfg`` provides ``label`` (``f1_hz`` or ``fsim_hz``), ``window.length_m``,
-    ``window.hop_m``, ``features`` (:class:`FeatureSpec` keys) and optionally ``n_jobs``.
-    ``run_ids`` defaults to the complete runs with status 'ok'. Returns ``X`` (n_samples x
-    n_features, float64), ``y`` (sample mean of the label), ``groups`` (run id per sample)
-    and ``meta`` (one row per sample: run_id, axle (0: mean over the axles), window,
-    x_start_m, x_end_m, n_samples, fs_hz, speed_ms, and ``<gt>_mean`` for each ground-truth
-    column present).
+    ``label`` is ``f1_hz`` or ``fsim_hz``, ``window`` and ``spec`` the ``window`` and
+    ``features`` parts of the training config (:class:`~pipeline.learning.schema.TrainConfig`;
+    defaults when None), ``n_jobs`` the joblib workers over runs. ``run_ids`` defaults to
+    the complete runs with status 'ok'. Returns ``X`` (n_samples x n_features, float64),
+    ``y`` (sample mean of the label), ``groups`` (run id per sample) and ``meta`` (one row
+    per sample: run_id, axle (0: mean over the axles), window, x_start_m, x_end_m,
+    n_samples, fs_hz, speed_ms, and ``<gt>_mean`` for each ground-truth column present).
     """
     from joblib import Parallel, delayed
 
-    label = _get(cfg, "label", "f1_hz")
     if label not in LABELS:
-        raise ValueError(f"label={label!r}: unknown label; allowed: {list(LABELS)}")
-    win_cfg = _get(cfg, "window")
-    length_m = float(_get(win_cfg, "length_m", 50.0))
-    hop_m = float(_get(win_cfg, "hop_m", 25.0))
-    spec = FeatureSpec.from_config(_get(cfg, "features"))
-    n_jobs = int(_get(cfg, "n_jobs", 1) or 1)
+        raise config_error("label", label, f"one of {list(LABELS)}")
+    window = validate(window or WindowConfig(), "window")
+    spec = validate(spec or FeatureSpec(), "features")
     root = str(Path(root))
     ok, runs = ok_run_ids(root)
     spacing = sleeper_spacing_m(root)
@@ -548,12 +421,11 @@ def build_feature_table(root: str | os.PathLike, cfg: Any, run_ids: list[int] | 
         raise ValueError(f"dataset {root} has no complete run with status 'ok'")
     schema_cols = set(D.load(root, run_ids=[ids[0]], axles=[], columns=None).columns)
     if label not in schema_cols:
-        raise ValueError(f"label={label!r}: column not in the signals of {root}; available: {sorted(schema_cols)}")
+        raise config_error("label", label, f"a column of the signals of {root}: {sorted(schema_cols)}")
     gt_cols = [c for c in LABELS if c in schema_cols]
     speeds = dict(zip(runs["run_id"].astype(int), runs["speed_ms"].astype(float)))
 
-    jobs = (delayed(_run_features)(root, rid, speeds.get(rid, math.nan), label, gt_cols, length_m, hop_m, spec,
-                                   spacing)
+    jobs = (delayed(_run_features)(root, rid, speeds.get(rid, math.nan), label, gt_cols, window, spec, spacing)
             for rid in ids)
     results = []
     step = max(1, len(ids) // 10)
@@ -569,34 +441,3 @@ def build_feature_table(root: str | os.PathLike, cfg: Any, run_ids: list[int] | 
     meta = pd.concat([r[2] for r in results], ignore_index=True)
     groups = meta["run_id"].to_numpy(np.int64)
     return X, y, groups, meta
-
-
-# ------------------------------------------------------------------ physics baseline
-
-
-class PeakFrequencyRegressor(RegressorMixin, BaseEstimator):
-    """Physics baseline: the prediction is the spectral-peak feature (column ``column``,
-    ``f_peak_hz``), optionally calibrated by a straight line fitted on the training data.
-
-    Lives here (not in :mod:`pipeline.train`, which runs as ``__main__``) so that pickled
-    models refer to an importable module."""
-
-    def __init__(self, column: int = 0, calibrate: bool = True):
-        self.column = column
-        self.calibrate = calibrate
-
-    def fit(self, X, y):
-        x = np.asarray(X, dtype=np.float64)[:, self.column]
-        y = np.asarray(y, dtype=np.float64)
-        if self.calibrate and x.size >= 2 and np.ptp(x) > 0:
-            self.slope_, self.intercept_ = (float(v) for v in np.polyfit(x, y, 1))
-        elif self.calibrate:
-            self.slope_, self.intercept_ = 0.0, float(np.mean(y))
-        else:
-            self.slope_, self.intercept_ = 1.0, 0.0
-        self.n_features_in_ = np.asarray(X).shape[1]
-        return self
-
-    def predict(self, X):
-        x = np.asarray(X, dtype=np.float64)[:, self.column]
-        return self.slope_ * x + self.intercept_

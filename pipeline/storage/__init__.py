@@ -26,7 +26,8 @@ Modules: :mod:`~pipeline.storage.schema` (layout, columns, casting, errors),
 """
 
 from pipeline.storage.info import compute_counts, read_info, write_info
-from pipeline.storage.reader import completed_run_ids, load, load_profiles, load_runs
+from pipeline.storage.lock import DatasetLocked, dataset_lock, is_locked
+from pipeline.storage.reader import check_complete, check_part_file, completed_run_ids, load, load_profiles, load_runs
 from pipeline.storage.schema import (
     PART_NAME,
     PROFILE_COLUMNS,
@@ -41,6 +42,7 @@ from pipeline.storage.schema import (
 from pipeline.storage.writer import (
     SignalWriter,
     clean_temp_files,
+    remove_run,
     write_run,
     write_run_chunks,
     write_runs_table,
@@ -68,4 +70,10 @@ __all__ = [
     "load",
     "load_profiles",
     "load_runs",
+    "check_part_file",
+    "check_complete",
+    "remove_run",
+    "dataset_lock",
+    "is_locked",
+    "DatasetLocked",
 ]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.metadata
+
 import datetime as _dt
 import json
 import os
@@ -38,11 +40,9 @@ from pipeline.storage.schema import (
 def _versions() -> dict[str, str | None]:
     import pipeline
 
-    try:
-        import exudyn  # noqa: PLC0415
-
-        exu = getattr(exudyn, "__version__", None)
-    except Exception:  # exudyn missing or broken: record null
+    try:  # the installed distribution's version: storage does not import the engine
+        exu = importlib.metadata.version("exudyn")
+    except importlib.metadata.PackageNotFoundError:
         exu = None
     return {
         "pipeline": getattr(pipeline, "__version__", None),

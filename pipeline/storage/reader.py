@@ -9,6 +9,7 @@ Only *complete* runs are read: a run is complete iff both its ``profiles/run_id=
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -20,8 +21,10 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from pipeline.storage.info import read_info
+from pipeline.storage.lock import is_locked, read_lock
 from pipeline.storage.schema import (
     PART_NAME,
+    DatasetError,
     PROFILE_COLUMNS,
     PROFILES_DIR,
     RUNS_FILE,
@@ -74,10 +77,45 @@ def _part_files(root: Path, kind: str, run_ids: Iterable[int] | None) -> list[st
     return [str(root / kind / f"run_id={i}" / PART_NAME) for i in ids]
 
 
+def check_part_file(path: str | os.PathLike, expected_rows: int | None = None) -> str | None:
+    """Why a part file cannot be trusted (missing, unreadable footer, wrong row count), or None."""
+    path = Path(path)
+    if not path.is_file():
+        return f"{path} is missing"
+    try:
+        rows = pq.ParquetFile(path).metadata.num_rows
+    except (OSError, pa.ArrowException) as err:
+        return f"{path} is unreadable ({err})"
+    if expected_rows is not None and rows != expected_rows:
+        return f"{path} has {rows} rows, its run record says {expected_rows}"
+    return None
+
+
+def _read_schema(path: str) -> pa.Schema:
+    try:
+        return pq.read_schema(path)
+    except (OSError, pa.ArrowException) as err:
+        raise DatasetError(f"{path} is unreadable ({err}); rerun the generator to redo the run") from None
+
+
 def _unified_schema(files: list[str]) -> pa.Schema | None:
     if not files:
         return None
-    return pa.unify_schemas([pq.read_schema(f) for f in files], promote_options="permissive")
+    return pa.unify_schemas([_read_schema(f) for f in files], promote_options="permissive")
+
+
+def check_complete(root: Path, allow_incomplete: bool) -> None:
+    """Refuse (or warn, with ``allow_incomplete``) a dataset being written or not finished."""
+    problem = None
+    if is_locked(root):
+        holder = read_lock(root) or {}
+        problem = f"dataset {root} is being written (pid {holder.get('pid')} on {holder.get('host')})"
+    elif read_info(root).get("status") != "complete":
+        problem = f"dataset {root} is incomplete (its generation did not finish; rerun the same command)"
+    if problem and not allow_incomplete:
+        raise DatasetError(problem + "; pass allow_incomplete=True to read the finished runs anyway")
+    if problem:
+        warnings.warn(problem, stacklevel=3)
 
 
 def _empty_table(spec: Mapping[str, tuple[str, str, str]]) -> pa.Table:
@@ -105,9 +143,10 @@ def _load(
     run_ids: Any,
     columns: Iterable[str] | None,
     filter_expr: ds.Expression | None,
+    allow_incomplete: bool = False,
 ) -> pd.DataFrame:
     r = _root(root)
-    read_info(r)
+    check_complete(r, allow_incomplete)
     ids = None if run_ids is None else _normalize_ids(run_ids, "run_ids")
     if ids is not None:
         absent = sorted(set(ids) - completed_run_ids(r))
@@ -156,23 +195,28 @@ def load(
     run_ids: Iterable[int] | int | None = None,
     axles: Iterable[int] | int | None = None,
     columns: Iterable[str] | None = None,
+    allow_incomplete: bool = False,
 ) -> pd.DataFrame:
     """Signals of complete runs as one tidy DataFrame, sorted by run_id, axle, t_s.
 
     ``run_ids`` selects partitions (only those files are opened; unknown/incomplete ids
     raise), ``axles`` is pushed down as a row filter, ``columns`` is a projection (``run_id``
     is always included, first, as int64). The schema version is checked via :func:`read_info`.
+    A dataset that is being written or did not finish is refused (``allow_incomplete``: warn
+    and read its finished runs).
     """
     expr = None
     if axles is not None:
         expr = ds.field("axle").isin(_normalize_ids(axles, "axles"))
-    return _load(root, SIGNALS_DIR, SIGNAL_COLUMNS, ["run_id", "axle", "t_s"], run_ids, columns, expr)
+    return _load(root, SIGNALS_DIR, SIGNAL_COLUMNS, ["run_id", "axle", "t_s"], run_ids, columns, expr,
+                 allow_incomplete)
 
 
 def load_profiles(
     root: str | os.PathLike,
     run_ids: Iterable[int] | int | None = None,
     columns: Iterable[str] | None = None,
+    allow_incomplete: bool = False,
 ) -> pd.DataFrame:
     """Profiles of complete runs, sorted by run_id, x_m (same selection rules as :func:`load`)."""
-    return _load(root, PROFILES_DIR, PROFILE_COLUMNS, ["run_id", "x_m"], run_ids, columns, None)
+    return _load(root, PROFILES_DIR, PROFILE_COLUMNS, ["run_id", "x_m"], run_ids, columns, None, allow_incomplete)

@@ -142,6 +142,12 @@ def write_run_chunks(
     return writer.n_rows
 
 
+def remove_run(root: str | os.PathLike, run_id: int) -> None:
+    """Delete a run's signals (first: the run is incomplete from then on) and profile."""
+    for kind in ("signals", "profile"):
+        run_paths(root, run_id)[kind].unlink(missing_ok=True)
+
+
 def _empty_columns(spec: Mapping[str, tuple[str, str, str]]) -> dict[str, np.ndarray]:
     return {c: np.empty(0, dtype=d) for c, (d, _, _) in spec.items() if c != "run_id"}
 

@@ -1,0 +1,165 @@
+"""The dataset folder of a generation: where it is, what it already holds, how it is replaced.
+
+* ``<root>/<name>/`` for a single job; a Hydra multirun writes a sibling tree
+  ``<root>/<name>.sweep/<key>=<value>/.../`` with one hive level per job override that
+  decides the data (sorted by key; the preset is the name), which pyarrow, duckdb and polars
+  read as partitions.
+  Every folder is checked to stay inside the resolved root.
+* Resume verifies what it skips: a finished run's files are opened (Parquet footer, row
+  count equal to its record) and a corrupt or missing file is redone, with a log line
+  naming it. A physics failure stays recorded; transient failures never have a record.
+* A changed configuration (any data-deciding key, the run count included) is refused with
+  a diff of the keys, unless ``dataset.overwrite``: then the new dataset is built in a
+  staging folder beside the old one and swapped in only when complete.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+import shutil
+from pathlib import Path
+
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import DictConfig
+
+from pipeline import storage
+from pipeline.config.checks import ConfigError
+from pipeline.generation.run import read_records, record_path
+from pipeline.storage.atomic import atomic_write
+
+__all__ = ["CONFIG_FILE", "dataset_dir", "staging_dir", "data_config", "config_diff", "prepare", "swap_in"]
+
+log = logging.getLogger(__name__)
+
+CONFIG_FILE = Path("meta") / "config.json"
+#: keys that say where data go or how they are produced, not what they are
+NOT_DATA = {"pool": None, "paths": None, "dataset": ("root", "overwrite", "allow_failures")}
+_NOT_DATA_OVERRIDES = ("dataset=", "dataset.root", "dataset.overwrite", "dataset.allow_failures", "dataset.name", "pool",
+                       "paths", "hydra")  # dataset=<preset> is in the folder name already
+
+
+def _inside(root: Path, folder: Path) -> Path:
+    resolved_root, resolved = root.resolve(), folder.resolve()
+    if resolved_root != resolved and resolved_root not in resolved.parents:
+        raise ConfigError("dataset.name", str(folder.name), f"a folder inside dataset.root ({resolved_root})")
+    return folder
+
+
+def _hive_value(value: str) -> str:
+    return re.sub(r"[/\\=]", "_", value) or "_"
+
+
+def dataset_dir(cfg: DictConfig) -> Path:
+    """``<root>/<name>``, or in a Hydra multirun ``<root>/<name>.sweep/<k>=<v>/...``."""
+    root = Path(cfg.dataset.root)
+    folder = root / cfg.dataset.name
+    if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+        levels = []
+        for override in sorted(o.lstrip("+~") for o in HydraConfig.get().overrides.task):
+            key, _, value = override.partition("=")
+            if not override.startswith(_NOT_DATA_OVERRIDES):
+                levels.append(f"{key.replace('/', '.')}={_hive_value(value)}")
+        folder = root / f"{cfg.dataset.name}.sweep" / Path(*levels) if levels else \
+            root / f"{cfg.dataset.name}.sweep" / f"job={HydraConfig.get().job.num}"
+    return _inside(root, folder)
+
+
+def staging_dir(folder: Path) -> Path:
+    """Where an overwrite builds the new dataset: beside the old one, hidden."""
+    return folder.parent / f".{folder.name}.staging"
+
+
+def data_config(plain: dict) -> dict:
+    """The part of the resolved config that decides the data."""
+    out = {}
+    for key, value in plain.items():
+        rule = NOT_DATA.get(key, ())
+        if rule is None:
+            continue
+        out[key] = {k: v for k, v in value.items() if k not in rule} if rule else value
+    return json.loads(json.dumps(out))
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in d.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and value:
+            flat.update(_flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def config_diff(stored: dict, wanted: dict) -> list[str]:
+    """``key: stored -> wanted`` for every data-deciding key that differs."""
+    a, b = _flatten(stored), _flatten(wanted)
+    return [f"{k}: {a.get(k, '<absent>')!r} -> {b.get(k, '<absent>')!r}" for k in sorted(set(a) | set(b))
+            if a.get(k, "<absent>") != b.get(k, "<absent>")]
+
+
+def _verified(folder: Path, record: dict) -> str | None:
+    """Why a finished run must be redone (None: its files are whole)."""
+    if record.get("status") != "ok":
+        return None
+    paths = storage.run_paths(folder, int(record["run_id"]))
+    for kind in ("profile", "signals"):
+        problem = storage.check_part_file(paths[kind], int(record["n_samples"]) if kind == "signals" else None)
+        if problem:
+            return problem
+    return None
+
+
+def prepare(folder: Path, wanted: dict, overwrite: bool) -> tuple[Path, dict[int, dict]]:
+    """The folder to write into and the verified records of runs already done.
+
+    Raises :class:`ConfigError` when ``folder`` holds a dataset of another configuration
+    (the message lists the differing keys) or something that is not a dataset.
+    """
+    work = staging_dir(folder) if overwrite and folder.exists() else folder
+    stored_file = work / CONFIG_FILE
+    if stored_file.exists():
+        diff = config_diff(json.loads(stored_file.read_text()), wanted)
+        if diff and work != folder:  # an older staging attempt of another config: start afresh
+            shutil.rmtree(work)
+        elif diff:
+            raise ConfigError("dataset.name", folder.name,
+                              f"{folder} holds a dataset made with another configuration ({'; '.join(diff)}); "
+                              "choose another dataset.name or set dataset.overwrite=true")
+    elif work.exists() and any(work.iterdir()):
+        if work != folder:
+            shutil.rmtree(work)
+        else:
+            raise ConfigError("dataset.name", folder.name, f"{folder} exists and is not a dataset of this generator; "
+                              "choose another dataset.name or set dataset.overwrite=true")
+    work.mkdir(parents=True, exist_ok=True)
+    for stale in storage.clean_temp_files(work, min_age_s=0.0):  # we hold the lock: no writer is alive
+        log.info("removed the temporary file of an interrupted run: %s", stale)
+    atomic_write(work / CONFIG_FILE, lambda p: p.write_text(json.dumps(wanted, indent=1)))
+    done = storage.completed_run_ids(work)
+    records = {}
+    for rid, record in read_records(work).items():
+        problem = "its files are missing" if record.get("status") == "ok" and rid not in done else \
+            _verified(work, record)
+        if problem:
+            log.warning("run %d is redone: %s", rid, problem)
+            storage.remove_run(work, rid)
+            record_path(work, rid).unlink(missing_ok=True)
+            continue
+        records[rid] = record
+    return work, records
+
+
+def swap_in(work: Path, folder: Path) -> None:
+    """Replace ``folder`` by the complete ``work`` folder (no-op when they are the same)."""
+    if work == folder:
+        return
+    old = folder.parent / f".{folder.name}.old"
+    if old.exists():
+        shutil.rmtree(old)
+    folder.rename(old)
+    work.rename(folder)
+    shutil.rmtree(old)

@@ -1,0 +1,117 @@
+"""Schema of ``conf/train.yaml``: one dataclass per part, registered in Hydra's ConfigStore
+as ``train_schema`` (the first entry of the primary config's defaults), so OmegaConf
+refuses unknown keys and wrong types while composing, and
+:func:`pipeline.config.checks.validate` checks ranges and cross-field rules before any
+data is read.
+
+The parts defined elsewhere: ``window`` is :class:`pipeline.learning.windows.WindowConfig`,
+``features`` :class:`pipeline.learning.features.FeatureSpec`, ``paths``
+:class:`pipeline.generation.schema.PathsConfig`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+from hydra.core.config_store import ConfigStore
+
+from pipeline.config.checks import choice, integer, number, text
+from pipeline.generation.schema import DATASET_NAME, PathsConfig
+from pipeline.learning.features import LABELS, FeatureSpec
+from pipeline.learning.windows import WindowConfig
+
+__all__ = ["BASELINES", "SCALERS", "SplitConfig", "PlotsConfig", "ModelConfig", "TrainConfig", "register"]
+
+BASELINES = ("dummy", "physics_peak", "physics_calibrated")
+SCALERS = ("standard", "robust", "none")
+
+
+@dataclass(kw_only=True)
+class SplitConfig:
+    """Held-out runs: no run has windows on both sides (``split``)."""
+
+    test_fraction: float = number(0.25, gt=0, lt=1,
+                                  doc="share of the ok runs held out (>= 1 run, >= 1 left to train)")
+    test_run_ids: Optional[List[int]] = field(default=None, metadata={"doc": "or an explicit list of held-out run ids"})
+    cv_folds: int = integer(0, ge=0, doc=">= 2: also GroupKFold (by run) MAE over the training runs; 0: off")
+
+    def rules(self):
+        if self.cv_folds == 1:
+            yield "cv_folds", self.cv_folds, "0 (off) or a whole number >= 2"
+        ids = self.test_run_ids
+        if ids is not None and (not ids or min(ids) < 0 or len(set(ids)) != len(ids)):
+            yield "test_run_ids", list(ids), "null, or a non-empty list of distinct run ids >= 0"
+
+
+@dataclass(kw_only=True)
+class PlotsConfig:
+    """Figures of the training run (``plots``)."""
+
+    n_psd_windows: int = integer(4, ge=0, doc="held-out windows shown in psd_windows.png")
+
+
+def _importable(path: str) -> bool:
+    """``package.module.Name`` names an attribute of an importable module."""
+    module, _, name = path.rpartition(".")
+    try:
+        return bool(module) and hasattr(importlib.import_module(module), name)
+    except ImportError:
+        return False
+
+
+@dataclass(kw_only=True)
+class ModelConfig:
+    """One learned model (an entry of the ``model`` group): a scaler and a regressor."""
+
+    scaler: str = choice("standard", SCALERS, doc="feature scaling before the regressor")
+    regressor: Dict[str, Any] = field(metadata={"doc": "keyword arguments of hydra.utils.instantiate (_target_: class)"})
+
+    def rules(self):
+        target = self.regressor.get("_target_")
+        if not isinstance(target, str) or not target:
+            yield ("regressor._target_", target,
+                   "a required key: the regressor's class, e.g. sklearn.linear_model.Ridge")
+            return
+        if not _importable(target):
+            yield "regressor._target_", target, "an importable class, e.g. sklearn.linear_model.Ridge"
+
+
+@dataclass(kw_only=True)
+class TrainConfig:
+    """The baseline regressor's whole configuration."""
+
+    name: str = text("baseline", pattern=DATASET_NAME,
+                     description="a folder name of letters, digits, '-', '_' (and '.' inside)",
+                     doc="output folder <output_root>/<name>")
+    dataset_dir: str = text("data/datasets/train_small", doc="a dataset written by pipeline.generate")
+    output_root: str = text("data/models", doc="folder holding the trained models")
+    label: str = choice("f1_hz", LABELS, doc="f1_hz (modeling solution) or fsim_hz (standstill MBS)")
+    label_max_hz: Optional[float] = number(None, gt=0, optional=True,
+                                           doc="drop samples whose label is above this [Hz]; null: keep all")
+    seed: int = integer(0, ge=0, doc="split and model seed")
+    n_jobs: int = integer(1, doc="joblib workers for feature extraction (over runs); -1 all cores")
+    window: WindowConfig = field(default_factory=WindowConfig)
+    features: FeatureSpec = field(default_factory=FeatureSpec)
+    split: SplitConfig = field(default_factory=SplitConfig)
+    plots: PlotsConfig = field(default_factory=PlotsConfig)
+    model: Dict[str, ModelConfig] = field(default_factory=dict)
+    paths: PathsConfig = field(default_factory=PathsConfig)
+
+    def rules(self):
+        if self.n_jobs == 0:
+            yield "n_jobs", self.n_jobs, "a whole number >= 1, or negative: -1 all cores, -2 all but one, ..."
+        if not self.model:
+            yield "model", {}, "at least one model: model=ridge, model=gbrt or model=all"
+        for name in self.model:
+            if name in BASELINES:
+                yield "model", name, f"model names other than the built-in baselines {list(BASELINES)}"
+
+
+def register() -> None:
+    """Store the schema as ``train_schema`` (idempotent)."""
+    ConfigStore.instance().store(name="train_schema", node=TrainConfig)
+
+
+register()

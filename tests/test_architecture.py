@@ -1,0 +1,78 @@
+"""The layout shows the architecture: each sub-package has a one-line job, imports point
+only downwards through the layers, and exudyn is imported only by ``pipeline.simulation``."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "pipeline"
+#: bottom first; a module may import its own layer and the layers below it
+LAYERS = ["config", "physics", "track", "simulation", "storage", "generation", "learning", "analysis"]
+ENTRY_POINTS = {"generate", "train", "validate", "bench"}  # python -m pipeline.<name>
+
+
+def layer_of(module: str) -> int:
+    parts = module.split(".")
+    if parts[0] != "pipeline":
+        raise ValueError(module)
+    if parts[1:2] and parts[1] in ENTRY_POINTS:
+        return len(LAYERS)
+    if len(parts) == 1 or parts[1] not in LAYERS:
+        return -1  # the package root (its __version__) sits below everything
+    return LAYERS.index(parts[1])
+
+
+def imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:  # relative: resolve against the file's package
+                base = path.relative_to(PACKAGE.parent).with_suffix("").parts[:-node.level]
+                found.add(".".join([*base, node.module] if node.module else base))
+            else:
+                found.add(node.module)
+                found |= {f"{node.module}.{a.name}" for a in node.names if node.module == "pipeline"}
+    return found
+
+
+MODULES = sorted(p for p in PACKAGE.rglob("*.py"))
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def test_every_layer_is_a_package_whose_docstring_opens_with_its_job():
+    for layer in LAYERS:
+        doc = importlib.import_module(f"pipeline.{layer}").__doc__
+        assert doc and doc.strip().splitlines()[0].endswith("."), layer
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: module_name(p))
+def test_imports_point_downwards(path):
+    me = module_name(path)
+    for target in imports(path):
+        if target.split(".")[0] != "pipeline":
+            continue
+        assert layer_of(target) <= layer_of(me), f"{me} imports {target} from a higher layer"
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: module_name(p))
+def test_only_the_simulation_layer_imports_exudyn(path):
+    uses_exudyn = any(t.split(".")[0] == "exudyn" for t in imports(path))
+    assert not uses_exudyn or module_name(path).startswith("pipeline.simulation"), module_name(path)
+
+
+def test_layer_check_sees_an_upward_import(tmp_path):
+    """The check is not blind: an upward import is found."""
+    bad = PACKAGE / "physics" / "modeling.py"
+    found = imports(bad) | {"pipeline.generation.app"}
+    assert any(layer_of(t) > layer_of("pipeline.physics.modeling") for t in found if t.startswith("pipeline"))

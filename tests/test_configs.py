@@ -1,0 +1,92 @@
+"""Every option of every config group composes and validates (lightning-hydra-template's
+config tests), and bad command lines fail as one line with exit code 2, before any work."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from pipeline.analysis.schema import ValidateConfig
+from pipeline.config.checks import ConfigError
+from pipeline.config.paths import CONF_DIR
+from pipeline.config.typed import build
+from pipeline.generation.schema import GenerateConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = Path(CONF_DIR)
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+def compose_app(name: str, overrides: list[str]):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(config_name=name, overrides=overrides)
+
+
+GENERATE_GROUPS = ["vehicle", "infrastructure", "modeling", "profile", "profile/soil", "profile/nuisance",
+                   "irregularity", "pool", "dataset", "paths"]
+CASES = [(g, o) for g in GENERATE_GROUPS for o in options(g)]
+
+
+def test_every_group_has_options():
+    assert all(options(g) for g in GENERATE_GROUPS)
+    assert {"tiny", "small", "train_small", "default"} <= set(options("dataset"))
+
+
+@pytest.mark.parametrize("group, option", CASES, ids=[f"{g}={o}" for g, o in CASES])
+def test_generate_option_composes_and_validates(group, option):
+    cfg = compose_app("generate", [f"{group}={option}"])
+    config = build(GenerateConfig, cfg)
+    assert config.sim.length_m > 0 and config.dataset.n_runs >= 1
+
+
+@pytest.mark.parametrize("preset", [o for o in options("dataset") if o != "tiny"])
+@pytest.mark.parametrize("profile", options("profile"))
+def test_every_preset_with_every_profile_validates(preset, profile):
+    build(GenerateConfig, compose_app("generate", [f"dataset={preset}", f"profile={profile}"]))
+
+
+def test_tiny_track_refuses_profiles_that_do_not_fit():
+    """dataset=tiny is 60 m of homogeneous track; a culvert with approaches does not fit."""
+    with pytest.raises(ConfigError, match=r"^profile\.structure\.length_m = .* must fit in length_m = 60 m"):
+        build(GenerateConfig, compose_app("generate", ["dataset=tiny", "profile=transition"]))
+
+
+def test_validate_config_validates():
+    config = build(ValidateConfig, compose_app("validate", []))
+    assert set(config.methods) == {"eq7", "chain", "mbs"} and config.sensitivity
+
+
+def test_unknown_key_is_refused_with_a_suggestion():
+    with pytest.raises(ConfigError, match=r"sim\.speed_kmhh = 3 is not allowed: unknown key.*did you mean 'speed_kmh'"):
+        build(GenerateConfig, compose_app("generate", ["+sim.speed_kmhh=3"]))
+
+
+def run_cli(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
+    paths = [f"paths.data_dir={tmp_path / 'data'}", f"paths.log_dir={tmp_path / 'logs'}"]
+    return subprocess.run([sys.executable, "-m", *args, *paths], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=120)
+
+
+@pytest.mark.parametrize("args, key", [
+    (["pipeline.generate", "sim.speed_kmh=-5"], "sim.speed_kmh = -5"),
+    (["pipeline.generate", "profile=mixd"], "profile = 'mixd' is not allowed: one of"),
+    (["pipeline.generate", "vehicle.axle_mass_kgg=1"], "vehicle.axle_mass_kgg"),
+    (["pipeline.generate", "dataset.overwrite=no"], "dataset.overwrite = 'no' is not allowed: true or false"),
+    (["pipeline.generate", "dataset.name=.."], "dataset.name = '..'"),
+    (["pipeline.generate", "-m", "sim.speed_kmh=60,500"], "sim.speed_kmh = 500"),
+    (["pipeline.validate", "heights_m=[0.0]"], "heights_m = [0.0]"),
+])
+def test_cli_config_error_is_one_line_exit_2_and_leaves_nothing(tmp_path, args, key):
+    result = run_cli(tmp_path, *args)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and key in lines[0], result.stderr
+    assert "did you mean 'mixed'" in lines[0] or "mixd" not in key
+    assert not (tmp_path / "logs").exists() and not (tmp_path / "data").exists()
