@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from scipy.optimize import curve_fit
 from scipy.signal import welch
 
 from pipeline.physics import linear_model
@@ -28,28 +27,46 @@ def undamped(vehicle, infrastructure, h_su_m=3.0):
     return v, track_set(element_geometry(i, v, "eq7", h_su_m=h_su_m)["sets"])
 
 
+def ring_frequency(t_s, z):
+    """Frequency [Hz] of a ringing signal from its rising zero crossings, unseeded.
+
+    The crossings are linearly interpolated between samples; the level they are taken about
+    is the mean over the whole periods between the first and the last crossing (the static
+    position, re-estimated twice); repeated sample times are dropped."""
+    keep = np.concatenate([[True], np.diff(t_s) > 0])
+    t_s, z = t_s[keep], z[keep]
+    level = z.mean()
+    for _ in range(3):
+        y = z - level
+        i = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+        crossings = t_s[i] - y[i] * (t_s[i + 1] - t_s[i]) / (y[i + 1] - y[i])
+        assert crossings.size >= 10, "too few cycles to measure a frequency"
+        level = z[(t_s >= crossings[0]) & (t_s < crossings[-1])].mean()
+    return (crossings.size - 1) / (crossings[-1] - crossings[0])
+
+
 def free_decay_frequency(vehicle, ts, step_s):
-    """Modal f_sim and the frequency the undamped model rings at, released from that mode."""
+    """Modal f_sim of the hand-assembled matrices and the frequency the undamped exudyn
+    model rings at, released from exudyn's subgrade mode shape (1 s, 1 kHz)."""
     system = linear_model.assemble(vehicle, ts)
+    mass = np.diagonal(system.mass, axis1=1, axis2=2)
+    f_hand, shapes_hand = linear_model.undamped_modes(system)
+    f_modal = modal.identify_subgrade_mode(f_hand, shapes_hand, mass).frequency_hz[0]
     freqs, shapes = CoachTrackModel(vehicle, ts).undamped_modes()
-    mode = modal.identify_subgrade_mode(freqs[None], shapes[None], np.diagonal(system.mass, axis1=1, axis2=2))
-    f_modal = mode.frequency_hz[0]
+    mode = modal.identify_subgrade_mode(freqs[None], shapes[None], mass)
+    assert mode.frequency_hz[0] == pytest.approx(f_modal, rel=1e-9)  # exudyn's eigen-solve agrees
     shape = shapes[:, mode.index[0]] / np.abs(shapes[:, mode.index[0]]).max() * 1e-3
     result = simulate(CoachTrackModel(vehicle, ts), 1.0, step_s, 1e-3,
                       initial_displacement_m=dict(zip(DOF_NAMES, shape)))
-    z = result.subgrade_displacement_m[:, 0]
-
-    def ring(t, a, f, phase, offset):
-        return a * np.cos(2 * np.pi * f * t + phase) + offset
-
-    (_, f_ring, _, _), _ = curve_fit(ring, result.t_s, z, p0=[1e-3, f_modal, 0.0, z.mean()])
-    return f_modal, f_ring
+    return f_modal, ring_frequency(result.t_s, result.subgrade_displacement_m[:, 0])
 
 
 @pytest.mark.parametrize("h_su_m", [6.0, 3.0, 2.0])  # f_sim 15, 28.6, 37 Hz
 def test_free_decay_rings_at_modal_subgrade_frequency(vehicle, infrastructure, h_su_m):
     # justifies the step: released from the subgrade mode shape, the undamped standstill
-    # model rings at exudyn's modal f_sim within 0.5 % with the step that sim.step_s=auto picks
+    # model rings at the modal f_sim (eigen-solve of the hand-assembled matrices, which
+    # exudyn's eigen-solve matches to 1e-9) within 0.5 % with the step that sim.step_s=auto
+    # picks; the ringing frequency is measured from zero crossings, not fitted from a guess
     v, ts = undamped(vehicle, infrastructure, h_su_m)
     f_modal, _ = free_decay_frequency(v, ts, 1e-3)
     step = choose_step(f_modal, 1000.0)

@@ -33,7 +33,96 @@ def test_outputs_and_columns(result):
     # 5 parameters x 5 values x 6 heights per method
     assert (table.diameter_method == "eq7").sum() == 150
     assert table.parameter.map(type).eq(str).all() and table.flag.map(type).eq(str).all()
-    np.testing.assert_allclose(table.ratio, table.f1_hz / table.fsim_hz)
+
+
+# --- independent references for the table's numbers ------------------------------------
+
+def hand_f1_hz(k_su_npm, rho_su_kgm3, h_su_m, nu=0.3, a=1.3, b=0.125):
+    """f1 from the subgrade spring, Eqs 6, 3, 2, 1 typed out (nominal sleeper 2.6 m x 0.25 m)."""
+    shear = k_su_npm * (1 - nu) / (b * (3.1 * (a / b) ** 0.75 + 1.6))  # Eq 6 inverted
+    lame = 2 * shear * nu / (1 - 2 * nu)  # Eqs 3-4
+    return np.sqrt((lame + 2 * shear) / rho_su_kgm3) / (4 * h_su_m)  # Eqs 2, 1
+
+
+def hand_subgrade_mode_hz(vehicle, infra, m_ba_kg, m_su_kg, k_su_npm):
+    """Subgrade mode of the standstill coach on four equal sets, from M and K assembled here
+    (not with pipeline.physics.linear_model) and numpy.linalg.eigh: the mode with the
+    largest mass-weighted MAC against the in-phase shape (1 on axles and layer bodies)."""
+    lc, lw = vehicle.bogie_centre_distance_m / 2, vehicle.wheelbase_m / 2
+    # coordinates: 0 car body z, 1 car body pitch, 2/3 bogie 1 z/pitch (x = +lc), 4/5 bogie 2,
+    # 6-9 axles 1-4, then sleeper, ballast, subgrade of set i at 10 + 3 (i - 1) + (0, 1, 2)
+    n = 22
+    k = np.zeros((n, n))
+
+    def spring(stiffness, **coefficients):
+        a_vec = np.zeros(n)
+        for index, c in coefficients.items():
+            a_vec[int(index[1:])] += c
+        k[:] += stiffness * np.outer(a_vec, a_vec)
+
+    for bogie, xb in ((2, lc), (4, -lc)):  # secondary: bogie z - (car z + xb * pitch)
+        spring(vehicle.secondary_stiffness_npm, **{f"q{bogie}": 1.0, "q0": -1.0, "q1": -xb})
+    for axle, (bogie, xa) in enumerate(((2, lw), (2, -lw), (4, lw), (4, -lw)), start=6):  # primary
+        spring(vehicle.primary_stiffness_npm, **{f"q{axle}": 1.0, f"q{bogie}": -1.0, f"q{bogie + 1}": -xa})
+    for i in range(4):
+        axle, sl, ba, su = 6 + i, 10 + 3 * i, 11 + 3 * i, 12 + 3 * i
+        spring(infra.contact_stiffness_npm, **{f"q{axle}": 1.0, f"q{sl}": -1.0})
+        spring(infra.sleeper_stiffness_npm, **{f"q{sl}": 1.0, f"q{ba}": -1.0})
+        spring(infra.ballast_stiffness_npm, **{f"q{ba}": 1.0, f"q{su}": -1.0})
+        spring(k_su_npm, **{f"q{su}": 1.0})
+    m = np.array([vehicle.car_body_mass_kg, vehicle.car_body_pitch_inertia_kgm2]
+                 + [vehicle.bogie_mass_kg, vehicle.bogie_pitch_inertia_kgm2] * 2 + [vehicle.axle_mass_kg] * 4
+                 + [infra.sleeper_mass_kg + infra.rail_mass_per_set_kg, m_ba_kg, m_su_kg] * 4)
+    omega2, psi = np.linalg.eigh(k / np.sqrt(np.outer(m, m)))
+    shapes = psi / np.sqrt(m)[:, None]
+    r = np.r_[np.zeros(6), np.ones(16)]
+    mac = (r @ (m[:, None] * shapes)) ** 2 / ((m @ r**2) * np.einsum("im,im->m", shapes, m[:, None] * shapes))
+    return np.sqrt(omega2[np.argmax(mac)]) / (2 * np.pi)
+
+
+def test_nominal_row_matches_the_papers_numbers(result):
+    # the nominal configuration (eq7, k_i,su = 257 kN/mm, h_su = 3 m): docs/model.md section 1
+    # gives f1 29.91 Hz, theta 1.0746 m, m_su 5441 kg, m_ba 408.1 kg (tolerance: half the
+    # last printed digit), within 1 % of the paper's 30.07 Hz, 1.0751 m, 5446.5 kg, 408.5 kg
+    _, table = result
+    row = table[(table.diameter_method == "eq7") & (table.parameter == "k_su_npm")
+                & np.isclose(table.value, 2.57e8) & (table.h_su_m == 3.0)].iloc[0]
+    assert row.f1_hz == pytest.approx(29.91, abs=0.005)
+    assert row.theta_m == pytest.approx(1.0746, abs=5e-5)
+    assert row.m_su_kg == pytest.approx(5441.0, abs=0.5)
+    assert row.m_ba_kg == pytest.approx(408.1, abs=0.05)
+    for ours, paper in ((row.f1_hz, 30.07), (row.theta_m, 1.0751), (row.m_su_kg, 5446.5), (row.m_ba_kg, 408.5)):
+        assert ours == pytest.approx(paper, rel=0.01)
+    # light subgrade at 2 m (rho_su 1000 kg/m^3): docs 89.7 kg, paper 90.7 kg
+    light = table[(table.diameter_method == "eq7") & (table.parameter == "rho_su_kgm3")
+                  & (table.value == 1000.0) & (table.h_su_m == 2.0)].iloc[0]
+    assert light.m_su_kg == pytest.approx(89.7, abs=0.05)
+
+
+@pytest.mark.parametrize("parameter, value, h_su_m", [
+    ("k_su_npm", 2.57e8, 3.0),  # nominal
+    ("rho_su_kgm3", 1000.0, 2.0),  # light subgrade at the smallest height
+    ("k_s1_npm", 7.2e6, 6.0),  # the paper's local resonance
+    ("m_car_body_kg", 53000.0, 10.0),
+])
+def test_ratio_against_an_independent_eigen_solve(result, vehicle, infrastructure, parameter, value, h_su_m):
+    # f1 by Eqs 6-1 typed out, f_sim by eigh of M and K assembled in this test: the table's
+    # f1 (rtol 1e-9), exudyn's f_sim (rtol 1e-6: exudyn vs the hand matrices agree to ~1e-9)
+    # and their ratio (rtol 1e-6)
+    _, table = result
+    row = table[(table.diameter_method == "eq7") & (table.parameter == parameter)
+                & np.isclose(table.value, value) & (table.h_su_m == h_su_m)].iloc[0]
+    keys = {"k_su_npm": ("infra", "subgrade_stiffness_npm"), "rho_su_kgm3": ("infra", "subgrade_density_kgm3"),
+            "k_s1_npm": ("vehicle", "primary_stiffness_npm"), "m_car_body_kg": ("vehicle", "car_body_mass_kg")}
+    group, name = keys[parameter]
+    v = vehicle.with_(**{name: value}) if group == "vehicle" else vehicle
+    i = infrastructure.with_(**{name: value}) if group == "infra" else infrastructure
+    f1 = hand_f1_hz(i.subgrade_stiffness_npm, i.subgrade_density_kgm3, h_su_m)
+    fsim = hand_subgrade_mode_hz(v, i, row.m_ba_kg, row.m_su_kg, i.subgrade_stiffness_npm)
+    assert row.k_su_npm == pytest.approx(i.subgrade_stiffness_npm, rel=1e-12)
+    assert row.f1_hz == pytest.approx(f1, rel=1e-9)
+    assert row.fsim_hz == pytest.approx(fsim, rel=1e-6)
+    assert row.ratio == pytest.approx(f1 / fsim, rel=1e-6)
 
 
 def test_paper_findings_from_the_model(result):

@@ -116,18 +116,21 @@ def generate(cfg: DictConfig, progress: bool = True) -> Path:
         ok = [r["run_id"] for r in runs if r["status"] == "ok"]
         if ok:
             log.info("quick look at run %d: %s", ok[0], plot_run(work, ok[0], work / "meta" / "overview.png"))
-        if complete:
+        failed = [r for r in runs if r["status"] == "failed"]
+        accepted = complete and (not failed or config.dataset.allow_failures)
+        if accepted:
             swap_in(work, folder)
-    failed = [r for r in runs if r["status"] == "failed"]
     for r in failed:
         log.warning("run %d failed: %s", r["run_id"], r["error"])
     for r in transient:
         log.warning("run %d did not finish (retried on the next run of the same command): %s", r["run_id"],
                     r["error"])
-    log.info("wrote %s: %d ok, %d failed, %d not finished, %d signal rows", folder if complete else work,
-             counts["n_ok"], counts["n_failed"], len(transient), counts["n_signal_rows"])
-    if transient or (failed and not config.dataset.allow_failures):
-        raise RunsFailed(f"{len(failed)} of {n_runs} runs failed, {len(transient)} did not finish "
+    where = folder if accepted else work
+    log.info("wrote %s: %d ok, %d failed, %d not finished, %d signal rows", where, counts["n_ok"],
+             counts["n_failed"], len(transient), counts["n_signal_rows"])
+    if not accepted:
+        kept = f"; the previous dataset {folder} is untouched, the new runs wait in {work}" if work != folder else ""
+        raise RunsFailed(f"{len(failed)} of {n_runs} runs failed, {len(transient)} did not finish{kept} "
                          f"({'dataset.allow_failures=true accepts failed runs; ' if failed else ''}"
                          "run the same command to retry the unfinished ones)")
     return folder

@@ -28,7 +28,7 @@ from omegaconf import DictConfig
 from pipeline import storage
 from pipeline.config.checks import ConfigError
 from pipeline.generation.run import read_records, record_path
-from pipeline.storage.atomic import atomic_write
+from pipeline.storage.atomic import atomic_write, swap_folder
 
 __all__ = ["CONFIG_FILE", "dataset_dir", "staging_dir", "data_config", "config_diff", "prepare", "swap_in"]
 
@@ -155,11 +155,5 @@ def prepare(folder: Path, wanted: dict, overwrite: bool) -> tuple[Path, dict[int
 
 def swap_in(work: Path, folder: Path) -> None:
     """Replace ``folder`` by the complete ``work`` folder (no-op when they are the same)."""
-    if work == folder:
-        return
-    old = folder.parent / f".{folder.name}.old"
-    if old.exists():
-        shutil.rmtree(old)
-    folder.rename(old)
-    work.rename(folder)
-    shutil.rmtree(old)
+    if work != folder:
+        swap_folder(work, folder)

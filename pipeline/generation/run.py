@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import socket
 import sys
 import threading
@@ -133,21 +134,20 @@ TRANSIENT_ERRORS = (OSError, MemoryError)
 _watched_parent: list[int] = []
 
 
-def _watch_parent(parent_pid: int) -> None:
-    """In a local worker: exit within a second once the generating process is gone."""
+def _become_worker(parent_pid: int) -> None:
+    """In a local worker process (once): leave Ctrl-C to the generating process, which stops
+    the pool and keeps what finished, and exit within a second once that process is gone
+    (killed with -9, it cannot stop its workers itself)."""
     if _watched_parent or parent_pid == os.getpid():
         return
     _watched_parent.append(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:
         while True:
-            time.sleep(1.0)
-            try:
-                os.kill(parent_pid, 0)
-            except ProcessLookupError:
+            time.sleep(0.5)
+            if os.getppid() != parent_pid:  # re-parented: the generating process died
                 os._exit(1)
-            except PermissionError:
-                pass
 
     threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
 
@@ -183,7 +183,7 @@ def execute_run(config: GenerateConfig, run_id: int, seed: int, root: str, paren
     memory) returns ``status = "transient"`` and writes no record, so a rerun retries it.
     """
     if parent_pid is not None:
-        _watch_parent(parent_pid)
+        _become_worker(parent_pid)
     start = time.perf_counter()
     record = {"run_id": int(run_id), "seed": int(seed), "status": "ok", "error": "", "worker": worker_id()}
     scalars: dict = {}

@@ -86,10 +86,28 @@ def atomic_dir(final: Path):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    try:
+        swap_folder(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def swap_folder(new: Path, final: Path) -> None:
+    """Put the complete folder ``new`` in place of ``final`` by renames: the old ``final`` is
+    moved aside first and moved back if the second rename fails, then deleted. At every
+    moment ``final`` is either the old folder or the new one (or, between the two renames,
+    absent while the old one waits beside it under a hidden name)."""
     old = None
     if final.exists():
         old = final.parent / f".{final.name}.old-{uuid.uuid4().hex[:8]}"
         os.replace(final, old)
-    os.replace(tmp, final)
+    try:
+        os.replace(new, final)
+    except BaseException:
+        if old is not None:
+            os.replace(old, final)
+        raise
+    _fsync_dir(final.parent)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)

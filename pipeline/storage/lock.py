@@ -19,7 +19,7 @@ from pathlib import Path
 
 from pipeline.config.checks import CommandFailed
 
-__all__ = ["DatasetLocked", "lock_path", "read_lock", "is_locked", "dataset_lock"]
+__all__ = ["DatasetLocked", "lock_path", "read_lock", "is_locked", "held_by_me", "dataset_lock"]
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +62,12 @@ def _alive(holder: dict) -> bool:
 
 def _mine(holder: dict) -> bool:
     return holder.get("host") == socket.gethostname() and int(holder.get("pid", -1)) == os.getpid()
+
+
+def held_by_me(folder: str | os.PathLike) -> bool:
+    """True when this process holds the dataset's lock (the writer reading its own work)."""
+    holder = read_lock(folder)
+    return holder is not None and _mine(holder)
 
 
 def is_locked(folder: str | os.PathLike) -> bool:

@@ -21,7 +21,7 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from pipeline.storage.info import read_info
-from pipeline.storage.lock import is_locked, read_lock
+from pipeline.storage.lock import held_by_me, is_locked, read_lock
 from pipeline.storage.schema import (
     PART_NAME,
     DatasetError,
@@ -105,7 +105,10 @@ def _unified_schema(files: list[str]) -> pa.Schema | None:
 
 
 def check_complete(root: Path, allow_incomplete: bool) -> None:
-    """Refuse (or warn, with ``allow_incomplete``) a dataset being written or not finished."""
+    """Refuse (or warn, with ``allow_incomplete``) a dataset being written or not finished;
+    the writer itself (holding the lock) reads its own work freely."""
+    if held_by_me(root):
+        return
     problem = None
     if is_locked(root):
         holder = read_lock(root) or {}

@@ -1,0 +1,529 @@
+"""Drive-by physics on a stepped track, against closed forms and hand-written schedules.
+
+The track (built by hand, not sampled) has a subgrade stiffness AND mass step at
+x0 = 20 m: E 190 -> 100 MPa and rho 1800 -> 2200 kg/m^3 (h_su = 3 m throughout). The
+coach runs at 80 km/h with no irregularity (z = 0) unless a test says otherwise, so every
+change in the response comes from the support. What is checked (docs/model.md section 5):
+
+a. each axle responds at t = (x0 - x_i(0)) / v for its own start position, leading axle
+   first;
+b. the static deflection before and after the step is the series-spring closed form;
+c. the layer masses reach the solver (the response differs from a run without mass
+   updates, and the ringing after the step is at the heavy track's subgrade mode);
+d. the sleeper-spacing modulation puts a line at v / L_sl (and nothing there without it);
+e. the track feed's 0.5 % tolerance: the applied stiffness and the quasi-static
+   deflection follow a smooth stiffness ramp within it;
+
+and the axle positions of feed and recorder against the hand-written schedule
+x_i(t) = x_i(0) + v t.
+
+The axle displacements and the subgrade displacements are not in ``simulate_drive_by``'s
+output; the tests read them by wrapping ``pipeline.simulation.drive_by.simulate`` (the
+solver's chunks pass through the wrapper unchanged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import numpy as np
+import pytest
+from scipy.signal import welch
+
+from pipeline.physics import linear_model
+from pipeline.physics.topology import DOF, DOF_NAMES
+from pipeline.simulation import drive_by
+from pipeline.simulation.drive_by import DriveBySettings, axle_schedule, simulate_drive_by
+from pipeline.simulation.model import CoachTrackModel
+from pipeline.simulation.recorder import SimulationResult
+from pipeline.simulation.solver import simulate
+from pipeline.track.ground_truth import build_track
+from pipeline.track.profiles import SupportProfile
+
+G = 9.81
+SPEED_MS = 80 / 3.6
+STEP_S = 1e-3  # DriveBySettings default and the output period: one sample = one step
+LENGTH_M = 50.0
+X0_M = 20.0  # the support step
+DX_M = 0.25  # profile grid: the step is a linear ramp over the cell [x0 - dx, x0]
+STIFF = {"e_su_pa": 1.9e8, "rho_su_kgm3": 1800.0}  # x < x0
+SOFT_HEAVY = {"e_su_pa": 1.0e8, "rho_su_kgm3": 2200.0}  # x >= x0
+H_SU_M = 3.0
+LEAD_IN_M = 20.0
+# Hand-written axle start positions: the leading axle lead_in = 20 m before x = 0; bogie
+# centres 19 m apart, wheelbase 2.5 m (conf/vehicle/passenger_coach.yaml), so the axles sit
+# at +10.75, +8.25, -8.25, -10.75 m about the car-body centre (axle 3 is 19 m behind axle 1).
+X_START_M = np.array([-20.0, -22.5, -39.0, -41.5])
+AXLE_OFFSETS_M = (10.75, 8.25, -8.25, -10.75)
+
+
+# --- hand closed forms -------------------------------------------------------------------
+
+def hand_set(infra, vehicle, e_su_pa, rho_su_kgm3, h_su_m=H_SU_M):
+    """Eqs 1-7 typed out (paper; docs/model.md section 1): k_su and the cylinder masses."""
+    nu = infra.poisson_ratio
+    a, b = infra.sleeper_length_m / 2, infra.sleeper_width_m / 2
+    shear = e_su_pa / (2 * (1 + nu))  # Eq 4
+    lame = nu * e_su_pa / ((1 + nu) * (1 - 2 * nu))  # Eq 3
+    c_p = np.sqrt((lame + 2 * shear) / rho_su_kgm3)  # Eq 2
+    f1 = c_p / (4 * h_su_m)  # Eq 1
+    k_su = shear * b / (1 - nu) * (3.1 * (a / b) ** 0.75 + 1.6)  # Eq 6
+    m_sl = infra.sleeper_mass_kg + infra.rail_mass_per_set_kg
+    area = ((vehicle.primary_stiffness_npm + k_su) / (2 * np.pi * f1) ** 2 - (m_sl + vehicle.axle_mass_kg)) / (
+        np.pi / 4 * (infra.ballast_height_m * infra.ballast_density_kgm3 + h_su_m * rho_su_kgm3))
+    theta = np.sqrt(area)  # Eq 7
+    return {"k_sl_npm": infra.sleeper_stiffness_npm, "k_ba_npm": infra.ballast_stiffness_npm, "k_su_npm": k_su,
+            "m_sl_kg": m_sl, "m_ba_kg": np.pi / 4 * theta**2 * infra.ballast_height_m * infra.ballast_density_kgm3,
+            "m_su_kg": np.pi / 4 * theta**2 * h_su_m * rho_su_kgm3}
+
+
+def wheel_load_n(vehicle):
+    """Static load per axle: the coach is symmetric and statically determinate (car body on
+    two bogies, each bogie on two axles), so each axle carries a quarter of the car body,
+    half a bogie and itself, whatever the track stiffness under it."""
+    return G * (vehicle.car_body_mass_kg / 4 + vehicle.bogie_mass_kg / 2 + vehicle.axle_mass_kg)
+
+
+def static_displacements(vehicle, infra, s):
+    """Series springs under the static axle load (gravity on every body): the axle and the
+    subgrade displacement [m, up positive] from the unstretched reference."""
+    w = wheel_load_n(vehicle)
+    subgrade = -(w + G * (s["m_sl_kg"] + s["m_ba_kg"] + s["m_su_kg"])) / s["k_su_npm"]
+    axle = (-w / infra.contact_stiffness_npm - (w + G * s["m_sl_kg"]) / s["k_sl_npm"]
+            - (w + G * (s["m_sl_kg"] + s["m_ba_kg"])) / s["k_ba_npm"] + subgrade)
+    return axle, subgrade
+
+
+# --- tracks and runs ---------------------------------------------------------------------
+
+def profile_of(x, e_su_pa, rho_su_kgm3, nu):
+    ones = np.ones_like(x)
+    return SupportProfile(x_m=x, e_su_pa=e_su_pa * ones, h_su_m=H_SU_M * ones, rho_su_kgm3=rho_su_kgm3 * ones,
+                          k_ba_factor=ones, k_sl_factor=ones, scalars={"poisson_ratio": nu})
+
+
+@pytest.fixture(scope="module")
+def stepped_track(vehicle, infrastructure):
+    x = np.arange(0.0, LENGTH_M + DX_M / 2, DX_M)
+    before = x < X0_M
+    profile = profile_of(x, np.where(before, STIFF["e_su_pa"], SOFT_HEAVY["e_su_pa"]),
+                         np.where(before, STIFF["rho_su_kgm3"], SOFT_HEAVY["rho_su_kgm3"]), infrastructure.poisson_ratio)
+    return build_track(profile, infrastructure, vehicle)
+
+
+def drive(vehicle, infra, track, length_m=LENGTH_M, modulation=0.0, z=None, mass_updates=True, feed_class=None):
+    """One passage; returns (signals, solver samples as a ``SimulationResult``).
+
+    ``z(x)`` is the irregularity (default 0). ``mass_updates=False`` drops the layer masses
+    from what reaches the model (``CoachTrackModel.set_track_state``); ``feed_class``
+    replaces the ``TrackFeed`` (a spy)."""
+    chunks = []
+    real_simulate = drive_by.simulate
+
+    def spying_simulate(model, **kwargs):
+        sink = kwargs["sink"]
+
+        def tee(chunk):
+            chunks.append(chunk)
+            return sink(chunk)
+
+        return real_simulate(model, **{**kwargs, "sink": tee})
+
+    real_set_state = CoachTrackModel.set_track_state
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(drive_by, "simulate", spying_simulate)
+        if not mass_updates:
+            mp.setattr(CoachTrackModel, "set_track_state",
+                       lambda self, state: real_set_state(self, {k: v for k, v in state.items()
+                                                                 if not k.endswith("_mass_kg")}))
+        if feed_class is not None:
+            mp.setattr(drive_by, "TrackFeed", feed_class)
+        x_irr = irregularity_grid(length_m)
+        settings = DriveBySettings(speed_ms=SPEED_MS, length_m=length_m, lead_in_m=LEAD_IN_M, step_s=STEP_S,
+                                   output_rate_hz=1000.0, sleeper_stiffness_modulation=modulation)
+        signals = simulate_drive_by(vehicle, infra, track, (x_irr, np.zeros_like(x_irr) if z is None else z(x_irr)),
+                                    settings, np.random.default_rng(0))
+    states = SimulationResult(*(np.concatenate([getattr(c, f.name) for c in chunks]) for f in fields(SimulationResult)))
+    return signals, states
+
+
+def on_grid(t_s, period_s=STEP_S):
+    """Indices of the samples on the output grid, first occurrence of each time, in order.
+
+    Works around the off-grid / repeated samples that the solver's adaptive step reduction
+    adds to quiet runs (see ``test_quiet_run_samples_are_on_a_uniform_grid``)."""
+    k = np.round(t_s / period_s)
+    good = np.flatnonzero(np.abs(t_s / period_s - k) < 1e-6)
+    _, first = np.unique(k[good], return_index=True)
+    return good[np.sort(first)]
+
+
+def axle_signal(signals, axle, column):
+    rows = signals["axle"] == axle
+    return signals["t_s"][rows], signals["x_m"][rows], signals[column][rows]
+
+
+@pytest.fixture(scope="module")
+def stepped_run(vehicle, infrastructure, stepped_track):
+    return drive(vehicle, infrastructure, stepped_track)
+
+
+@pytest.fixture(scope="module")
+def stepped_run_without_mass_updates(vehicle, infrastructure, stepped_track):
+    return drive(vehicle, infrastructure, stepped_track, mass_updates=False)
+
+
+def step_time_s(axle):
+    """When axle i (1-based) reaches x0, from the hand-written schedule."""
+    return (X0_M - X_START_M[axle - 1]) / SPEED_MS
+
+
+# --- a. each axle sees the step at its own time ------------------------------------------
+
+def test_each_axle_responds_to_the_step_at_its_own_time(stepped_run):
+    # the profile ramps over the grid cell [x0 - dx, x0], i.e. over dx / v = 11.25 samples
+    # before t_i = (x0 - x_i(0)) / v. Onset: the first sample where |acc| exceeds 10 % of
+    # that axle's peak; tolerance: within [t_i - dx/v - 3 samples, t_i + 3 samples]
+    # (measured: 7 samples before t_i). The coupled response of a neighbouring axle stays
+    # below 2 % of the peak. Axles 1-2 are 2.5 m (112 samples) apart, so a feed that
+    # serves the sets in another order misses by >= 112 samples.
+    signals, states = stepped_run
+    cell_s = DX_M / SPEED_MS
+    onsets = []
+    for axle in range(1, 5):
+        t, _, acc = axle_signal(signals, axle, "acc_ms2")
+        onset = t[np.argmax(np.abs(acc) > 0.1 * np.abs(acc).max())]
+        onsets.append(onset)
+        assert step_time_s(axle) - cell_s - 3 * STEP_S <= onset <= step_time_s(axle) + 3 * STEP_S, axle
+    # the delays between axles are the axle spacings over v, within 2 samples
+    np.testing.assert_allclose(np.array(onsets) - onsets[0], (X_START_M[0] - X_START_M) / SPEED_MS, atol=2 * STEP_S)
+
+    # the quasi-static axle displacement crosses halfway from its old to its new level
+    # within one profile cell (12 samples) of t_i (measured: 4 samples after)
+    grid = on_grid(states.t_s)
+    t = states.t_s[grid]
+    for axle in range(1, 5):
+        z = states.axle_displacement_m[grid, axle - 1]
+        old = z[0]
+        new = z[(t > step_time_s(axle) + 0.6) & (t < step_time_s(axle) + 1.0)].mean()
+        crossing = t[np.argmax(z < 0.5 * (old + new))]
+        assert abs(crossing - step_time_s(axle)) <= 12 * STEP_S, axle
+
+
+# --- b. static deflection: series springs ------------------------------------------------
+
+def test_static_deflection_before_and_after_the_step_is_the_series_spring_closed_form(
+        vehicle, infrastructure, stepped_track, stepped_run):
+    # the track's element values are Eqs 1-7 typed out (rtol 1e-9) ...
+    before = hand_set(infrastructure, vehicle, **STIFF)
+    after = hand_set(infrastructure, vehicle, **SOFT_HEAVY)
+    for key in before:
+        assert stepped_track.columns[key][0] == pytest.approx(before[key], rel=1e-9), key
+        assert stepped_track.columns[key][-1] == pytest.approx(after[key], rel=1e-9), key
+    # ... and the mass step is a real one (the subgrade cylinder gains 33 %)
+    assert after["m_su_kg"] / before["m_su_kg"] > 1.3
+    _, states = stepped_run
+    grid = on_grid(states.t_s)
+    t = states.t_s[grid]
+    w = wheel_load_n(vehicle)
+    axle_before, sub_before = static_displacements(vehicle, infrastructure, before)
+    axle_after, sub_after = static_displacements(vehicle, infrastructure, after)
+    assert axle_after / axle_before > 1.4  # the soft, heavy section sags 48 % more
+    for i in range(4):
+        t_step = step_time_s(i + 1)
+        # static start: nothing moves until the leading axle reaches the step cell
+        rest = (t > 0.3) & (t < step_time_s(1) - DX_M / SPEED_MS)
+        # before: exact static equilibrium, rtol 1e-5
+        np.testing.assert_allclose(states.axle_displacement_m[grid][rest, i], axle_before, rtol=1e-5)
+        np.testing.assert_allclose(states.subgrade_displacement_m[grid][rest, i], sub_before, rtol=1e-5)
+        # after: mean over 0.6-1.0 s after the step, when the ringing has decayed to
+        # < 1 % of its start; rtol 0.2 % (measured 0.02-0.04 %; without the gravity of the
+        # new masses the subgrade term is 8 % off, the axle displacement 5 %)
+        settled = (t > t_step + 0.6) & (t < t_step + 1.0)
+        assert states.axle_displacement_m[grid][settled, i].mean() == pytest.approx(axle_after, rel=2e-3)
+        assert states.subgrade_displacement_m[grid][settled, i].mean() == pytest.approx(sub_after, rel=2e-3)
+        # the wheel load does not depend on the track: rtol 0.2 %
+        assert states.contact_force_n[grid][settled, i].mean() == pytest.approx(w, rel=2e-3)
+
+
+# --- c. the layer masses reach the solver -----------------------------------------------
+
+def test_mass_updates_change_the_response_over_the_heavy_section(stepped_run, stepped_run_without_mass_updates):
+    # with mass updates off the heavy section keeps the light masses: a different static
+    # sag and a 10 % higher subgrade mode. Margin: the RMS of the difference of the axle
+    # accelerations over x in [x0, L] is at least 30 % of the RMS of the acceleration
+    # (measured ~ 90 %); identical runs give 0.
+    signals, _ = stepped_run
+    frozen, _ = stepped_run_without_mass_updates
+    for axle in range(1, 5):
+        _, x, acc = axle_signal(signals, axle, "acc_ms2")
+        _, x_frozen, acc_frozen = axle_signal(frozen, axle, "acc_ms2")
+        np.testing.assert_array_equal(x, x_frozen)
+        heavy = x >= X0_M
+        rms = np.sqrt(np.mean(acc[heavy] ** 2))
+        rms_diff = np.sqrt(np.mean((acc[heavy] - acc_frozen[heavy]) ** 2))
+        assert rms > 0.5  # the step excites the track: m/s^2
+        assert rms_diff > 0.3 * rms, axle
+        # until the leading axle reaches the step both runs carry the same masses:
+        # identical to round-off
+        t, _, _ = axle_signal(signals, axle, "acc_ms2")
+        same = t < step_time_s(1) - DX_M / SPEED_MS
+        np.testing.assert_allclose(acc[same], acc_frozen[same], atol=1e-6)
+
+
+def rising_crossing_frequency(t, y):
+    """Frequency [Hz] from the first to the last rising zero crossing (linear interpolation)."""
+    i = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    crossings = t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+    assert crossings.size >= 8, "too few cycles to measure a frequency"
+    return (crossings.size - 1) / (crossings[-1] - crossings[0])
+
+
+@pytest.mark.parametrize("mass_updates", [True, False])
+def test_ringing_after_the_step_is_at_the_heavy_tracks_subgrade_mode(
+        vehicle, infrastructure, stepped_track, stepped_run, stepped_run_without_mass_updates, mass_updates):
+    # after the trailing axle passes the step all four sets carry the soft, heavy track;
+    # set 4's subgrade rings about its new static level at that track's f_sim (standstill
+    # eigen-solve, 20.4 Hz) within 2 % (measured -0.5 %: damping and the 1 ms step).
+    # Without mass updates it rings 10 % higher (22.4 Hz): the test checks that too, so
+    # the 2 % tolerance separates the two. Unseeded: rising zero crossings over 0.75 s.
+    _, states = stepped_run if mass_updates else stepped_run_without_mass_updates
+    grid = on_grid(states.t_s)
+    t = states.t_s[grid]
+    window = (t > step_time_s(4) + 0.05) & (t < step_time_s(4) + 0.8)
+    heavy = hand_set(infrastructure, vehicle, **SOFT_HEAVY)
+    if not mass_updates:  # what that model actually holds: the light masses, the soft springs
+        light = hand_set(infrastructure, vehicle, **STIFF)
+        heavy = {**heavy, **{k: light[k] for k in ("m_ba_kg", "m_su_kg")}}
+    _, sub_static = static_displacements(vehicle, infrastructure, heavy)
+    f_ring = rising_crossing_frequency(t[window], states.subgrade_displacement_m[grid][window, 3] - sub_static)
+    f_heavy = stepped_track.columns["fsim_hz"][-1]
+    if mass_updates:
+        assert f_ring == pytest.approx(f_heavy, rel=0.02)
+    else:
+        assert f_ring > 1.05 * f_heavy
+
+
+# --- d. sleeper-passing line -------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def modulated_run(vehicle, infrastructure, stepped_track):
+    return drive(vehicle, infrastructure, stepped_track, modulation=0.1)
+
+
+def test_sleeper_spacing_modulation_puts_a_line_at_v_over_spacing(vehicle, infrastructure, stepped_track,
+                                                                 modulated_run, stepped_run):
+    # on the homogeneous section before the step (x in [0.5, 19.5] m, 855 samples per axle)
+    f_line = SPEED_MS / infrastructure.sleeper_spacing_m  # 44.4 Hz
+    modulated, _ = modulated_run
+    plain, _ = stepped_run
+    # linear model of that section: the modulation a cos(...) of k_sl is a force pair
+    # a (W + m_sl g) on sleeper (up) and ballast (down) of each set; the four sets are in
+    # phase (axle spacings 2.5 m and 16.5 m are whole sleeper spacings)
+    s = hand_set(infrastructure, vehicle, **STIFF)
+    system = linear_model.assemble(vehicle, {
+        "sleeper_mass_kg": s["m_sl_kg"], "ballast_mass_kg": s["m_ba_kg"], "subgrade_mass_kg": s["m_su_kg"],
+        "sleeper_stiffness_npm": s["k_sl_npm"], "ballast_stiffness_npm": s["k_ba_npm"],
+        "subgrade_stiffness_npm": s["k_su_npm"], "layer_damping_nspm": infrastructure.layer_damping_nspm,
+        "contact_stiffness_npm": infrastructure.contact_stiffness_npm,
+        "contact_damping_nspm": infrastructure.contact_damping_nspm})
+    force = np.zeros(len(DOF_NAMES))
+    for i in range(1, 5):
+        force[DOF[f"sleeper{i}_z"]] += 0.1 * (wheel_load_n(vehicle) + G * s["m_sl_kg"])
+        force[DOF[f"ballast{i}_z"]] -= 0.1 * (wheel_load_n(vehicle) + G * s["m_sl_kg"])
+    omega = 2 * np.pi * f_line
+    response = np.linalg.solve(system.stiffness[0] - omega**2 * system.mass[0] + 1j * omega * system.damping[0], force)
+    for axle in range(1, 5):
+        t, x, acc = axle_signal(modulated, axle, "acc_ms2")
+        _, x0, acc0 = axle_signal(plain, axle, "acc_ms2")
+        section, section0 = (x >= 0.5) & (x < X0_M - 0.5), (x0 >= 0.5) & (x0 < X0_M - 0.5)
+        f, psd = welch(acc[section], fs=1000.0, nperseg=512)
+        _, psd0 = welch(acc0[section0], fs=1000.0, nperseg=512)
+        band = (f > 5.0) & (f < 200.0)
+        # the PSD peaks at v / L_sl within one bin (1.95 Hz) ...
+        assert abs(f[band][np.argmax(psd[band])] - f_line) <= f[1], axle
+        # ... and that line is at least 40 dB above the unmodulated run (measured > 130 dB)
+        line = np.argmin(np.abs(f - f_line))
+        assert 10 * np.log10(psd[line] / max(psd0[line], 1e-300)) > 40.0, axle
+        # amplitude of the line (least squares at v / L_sl) vs the linear model, within
+        # 10 % (measured +4.6 % at the 1 ms step, +0.9 % at 0.25 ms: the step's error
+        # near the 62 Hz axle-track mode)
+        basis = np.column_stack([np.cos(omega * t[section]), np.sin(omega * t[section]), np.ones(section.sum())])
+        coef = np.linalg.lstsq(basis, acc[section], rcond=None)[0]
+        expected = omega**2 * abs(response[DOF[f"axle{axle}_z"]])
+        assert np.hypot(*coef[:2]) == pytest.approx(expected, rel=0.10), axle
+
+
+# --- e. feed tolerance on a smooth stiffness ramp ----------------------------------------
+
+FEED_TOLERANCE = 5e-3  # docs/model.md section 5: a layer value is sent when it moved by > 0.5 %
+
+
+class SpyFeed(drive_by.TrackFeed):
+    """The production feed, recording what it serves at each step index."""
+
+    instances: list = []
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.served: list[tuple[int, dict]] = []
+        SpyFeed.instances.append(self)
+
+    def __call__(self, k):
+        state = super().__call__(k)
+        self.served.append((int(k), {key: np.array(v, dtype=float) for key, v in state.items()}))
+        return state
+
+
+@pytest.fixture(scope="module")
+def ramp(vehicle, infrastructure):
+    # E rises smoothly (raised cosine in log E) from 100 to 250 MPa over x = 10 .. 40 m
+    x = np.arange(0.0, LENGTH_M + DX_M / 2, DX_M)
+    s = np.clip((x - 10.0) / 30.0, 0.0, 1.0)
+    e_su = 1.0e8 * 2.5 ** (0.5 - 0.5 * np.cos(np.pi * s))
+    track = build_track(profile_of(x, e_su, 2000.0, infrastructure.poisson_ratio), infrastructure, vehicle)
+    SpyFeed.instances = []
+    signals, states = drive(vehicle, infrastructure, track, feed_class=SpyFeed)
+    (feed,) = SpyFeed.instances
+    hand = hand_set(infrastructure, vehicle, e_su, 2000.0)
+    return track, hand, feed, signals, states
+
+
+def test_applied_layer_values_track_a_stiffness_ramp_within_the_feed_tolerance(ramp):
+    track, hand, feed, _, _ = ramp
+    # what the model holds after each served step vs the hand values at the hand-written
+    # axle positions x_i(k) = x_i(0) + v k h; relative tolerance 0.5 % (+1e-9 round-off)
+    held: dict[str, np.ndarray] = {}
+    worst = dict.fromkeys(drive_by.TrackFeed.LAYERS, 0.0)
+    for k, state in feed.served:
+        held.update({key: v for key, v in state.items() if key in worst})
+        x = X_START_M + SPEED_MS * STEP_S * k
+        for key, column in drive_by.TrackFeed.LAYERS.items():
+            true = np.interp(x, track.x_m, np.broadcast_to(hand[column], track.x_m.shape))
+            worst[key] = max(worst[key], float(np.max(np.abs(held[key] / true - 1))))
+    assert max(worst.values()) <= FEED_TOLERANCE * (1 + 1e-9), worst
+    # the ramp is resolved in steps, not sent once: k_su rises 2.5x, ln 2.5 / ln 1.005 = 184
+    # levels, each set must see at least 90 % of them as separate updates
+    k_su = [state["subgrade_stiffness_npm"] for _, state in feed.served if "subgrade_stiffness_npm" in state]
+    changes = np.sum(np.diff(np.array(k_su), axis=0) != 0, axis=0)
+    assert np.all(changes > 0.9 * np.log(2.5) / np.log1p(FEED_TOLERANCE)), changes
+    assert worst["subgrade_stiffness_npm"] > 0.3 * FEED_TOLERANCE  # and quantized, not exact
+
+
+def test_quasi_static_subgrade_deflection_follows_the_ramp(vehicle, infrastructure, ramp):
+    # the subgrade spring compression on the ramp is the static closed form at the local
+    # k_su and masses, within 1 % (0.5 % quantization + the small transients of each
+    # update; measured max 0.7 %); a 2 % tolerance in the feed gives 4 %, 20 % gives 16 %
+    track, hand, _, _, states = ramp
+    grid = on_grid(states.t_s)
+    t = states.t_s[grid]
+    for i in range(4):
+        x = X_START_M[i] + SPEED_MS * t
+        on = (x >= 0.0) & (x <= LENGTH_M)
+        local = {key: np.interp(x[on], track.x_m, np.broadcast_to(v, track.x_m.shape)) for key, v in hand.items()}
+        _, expected = static_displacements(vehicle, infrastructure, local)
+        np.testing.assert_allclose(states.subgrade_displacement_m[grid][on, i], expected, rtol=0.01)
+
+
+# --- 3. feed and recorder against the hand-written schedule ------------------------------
+
+#: 50.01 m: the passage (91.51 m, 4117.95 steps) is not a whole number of steps, so no
+#: sample falls exactly on x = L (see test_recorded_sample_is_the_state_at_its_time)
+SCHEDULED_LENGTH_M = LENGTH_M + 0.01
+
+
+def irregularity_grid(length_m):
+    """The 0.025 m grid the irregularity is given on (covers lead-in and run-out)."""
+    return np.arange(-60.0, length_m + 60.0, 0.025)
+
+
+def known_irregularity(x):
+    """A deterministic profile [m]: two sines, 0.1 mm at 7.3 m and 0.05 mm at 1.3 m."""
+    return 1e-4 * np.sin(2 * np.pi * x / 7.3) + 5e-5 * np.sin(2 * np.pi * x / 1.3 + 0.4)
+
+
+@pytest.fixture(scope="module")
+def scheduled_run(vehicle, infrastructure, stepped_track):
+    SpyFeed.instances = []
+    signals, _ = drive(vehicle, infrastructure, stepped_track, length_m=SCHEDULED_LENGTH_M, z=known_irregularity,
+                       feed_class=SpyFeed)
+    (feed,) = SpyFeed.instances
+    return signals, feed
+
+
+def test_feed_positions_and_offsets_follow_the_hand_written_schedule(vehicle, scheduled_run):
+    assert vehicle.axle_offsets_m() == pytest.approx(AXLE_OFFSETS_M, abs=1e-12)
+    settings = DriveBySettings(speed_ms=SPEED_MS, length_m=SCHEDULED_LENGTH_M, lead_in_m=LEAD_IN_M)
+    x_centre, duration = axle_schedule(vehicle, settings)
+    np.testing.assert_allclose(x_centre + np.array(AXLE_OFFSETS_M), X_START_M, atol=1e-12)
+    # the passage ends when the trailing axle reaches the track end
+    assert duration == pytest.approx((SCHEDULED_LENGTH_M - X_START_M[3]) / SPEED_MS, rel=1e-12)
+    _, feed = scheduled_run
+    np.testing.assert_allclose(feed.x0_m, X_START_M, atol=1e-12)
+    ks = np.array([k for k, _ in feed.served])
+    assert ks[0] == 0 and ks.max() >= round(duration / STEP_S)  # served from the start to the end
+    # positions 1e-9 m; the contact offset it serves is z at x_i(k), linearly interpolated
+    # on the given 0.025 m grid (1e-12 m), and so within the interpolation error
+    # A (pi dx / lambda)^2 / 2 = 1e-7 m of the sines themselves
+    x_hand = X_START_M[None, :] + SPEED_MS * STEP_S * ks[:, None]
+    np.testing.assert_allclose(feed.positions(ks), x_hand, atol=1e-9)
+    offsets = np.array([state["contact_offset_m"] for _, state in feed.served])
+    grid = irregularity_grid(SCHEDULED_LENGTH_M)
+    np.testing.assert_allclose(offsets, np.interp(x_hand, grid, known_irregularity(grid)), atol=1e-12)
+    np.testing.assert_allclose(offsets, known_irregularity(x_hand), atol=1e-7)
+
+
+def test_recorded_positions_follow_the_hand_written_schedule(scheduled_run):
+    signals, _ = scheduled_run
+    length = SCHEDULED_LENGTH_M
+    for axle in range(1, 5):
+        t, x, _ = axle_signal(signals, axle, "acc_ms2")
+        # x_m is x_i(0) + v t for this axle, 1e-9 m
+        np.testing.assert_allclose(x, X_START_M[axle - 1] + SPEED_MS * t, atol=1e-9)
+        # kept exactly while the axle is on the track: from the first sample at x >= 0 to
+        # the last at x <= L (one sample = v / 1 kHz = 2.2 cm)
+        step_m = SPEED_MS * STEP_S
+        assert 0.0 <= x.min() < step_m and length - step_m < x.max() <= length
+        # an excited run samples on the uniform 1 kHz grid: 1e-9 s
+        np.testing.assert_allclose(np.diff(t), STEP_S, atol=1e-9)
+
+
+# --- known solver-timing defects (strict xfail: they pass once fixed) ---------------------
+
+@pytest.mark.xfail(strict=True, reason="BUG: in a quiet run (z = 0, no modulation) Newton fails at rest and "
+                   "exudyn's adaptive step halving makes the pre-step recorder add off-grid and repeated samples")
+def test_quiet_run_samples_are_on_a_uniform_grid(stepped_run):
+    signals, _ = stepped_run
+    for axle in range(1, 5):
+        t, _, _ = axle_signal(signals, axle, "acc_ms2")
+        np.testing.assert_allclose(np.diff(t), STEP_S, atol=1e-9)
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: exudyn calls the pre-step function with the END time of the step "
+                   "about to be solved, so the recorder labels the state at t - h as t (and repeats the last time)")
+def test_recorded_sample_is_the_state_at_its_time(vehicle, infrastructure):
+    # undamped standstill model released at rest from its subgrade mode: z(t) = A cos(2 pi f t)
+    # about the static level. Over the first quarter period (9 samples at 28.6 Hz) the
+    # integrator's error is < 1 % of A; a sample labelled one step late is 17 % of A off.
+    # Tolerance 5 % of A.
+    from pipeline.physics import modal
+    from pipeline.physics.elements import element_geometry, track_set
+
+    v = vehicle.with_(primary_damping_nspm=0.0, secondary_damping_nspm=0.0)
+    ts = track_set(element_geometry(infrastructure.with_(layer_damping_nspm=0.0, contact_damping_nspm=0.0), v,
+                                    "eq7", h_su_m=3.0)["sets"])
+    system = linear_model.assemble(v, ts)
+    freqs, shapes = linear_model.undamped_modes(system)
+    mode = modal.identify_subgrade_mode(freqs, shapes, np.diagonal(system.mass, axis1=1, axis2=2))
+    f, shape = mode.frequency_hz[0], shapes[0][:, mode.index[0]]
+    shape = shape / np.abs(shape).max() * 1e-3
+    amplitude = shape[DOF["subgrade1_z"]]
+    _, z_static = static_displacements(v, infrastructure, {
+        "m_sl_kg": ts.sleeper_mass_kg, "m_ba_kg": ts.ballast_mass_kg, "m_su_kg": ts.subgrade_mass_kg,
+        "k_sl_npm": ts.sleeper_stiffness_npm, "k_ba_npm": ts.ballast_stiffness_npm,
+        "k_su_npm": ts.subgrade_stiffness_npm})
+    result = simulate(CoachTrackModel(v, ts), 0.05, STEP_S, STEP_S, initial_displacement_m=dict(zip(DOF_NAMES, shape)))
+    first = result.t_s <= 0.25 / f
+    np.testing.assert_allclose(result.subgrade_displacement_m[first, 0] - z_static,
+                               amplitude * np.cos(2 * np.pi * f * result.t_s[first]), atol=0.05 * abs(amplitude))
+    assert np.all(np.diff(result.t_s) > 0), "repeated sample times"  # the end time is recorded twice

@@ -1,0 +1,297 @@
+"""No data lost, ever: the generator under injected faults.
+
+Each test breaks something (kills a worker or the main process, interrupts, fills the
+disk, corrupts a file, starts a second writer, changes the run count) and asserts that
+nothing finished is lost and that the final data equal an uninterrupted run's (value
+fingerprint of the tables, see tests/fingerprint.py).
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+from collections import namedtuple
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from fingerprint import dataset_fingerprint
+from pipeline import storage
+from pipeline.config.checks import ConfigError
+from pipeline.config.paths import CONF_DIR
+from pipeline.generation import app as generate
+from pipeline.storage.lock import dataset_lock, lock_path
+
+ROOT = Path(__file__).resolve().parents[1]
+shutil_usage = namedtuple("usage", "total used free")
+#: 4 runs of 120 m on homogeneous track: about a second each
+BASE = ["dataset=tiny", "dataset.n_runs=4", "sim.length_m=120"]
+
+
+def config(root: Path, *overrides: str):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(config_name="generate", overrides=[*BASE, f"dataset.root={root}", *overrides])
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> dict:
+    """Fingerprint of the same dataset generated without any fault."""
+    root = tmp_path_factory.mktemp("reference")
+    return dataset_fingerprint(generate.generate(config(root, "pool=sequential"), progress=False))
+
+
+def cli(tmp_path: Path, *overrides: str, **kw) -> subprocess.Popen:
+    args = [sys.executable, "-m", "pipeline.generate", *BASE, f"dataset.root={tmp_path / 'data'}",
+            f"paths.log_dir={tmp_path / 'logs'}", *overrides]
+    return subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def children(pid: int) -> list[int]:
+    """PIDs of the pool workers of ``pid`` (its child processes from /proc, loky's resource
+    tracker left out)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+                cmdline = (entry / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"resource_tracker" not in cmdline:
+                out.append(int(entry.name))
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def wait_for(predicate, timeout_s: float = 60.0, what: str = "") -> None:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def records_done(folder: Path) -> int:
+    return len(list((folder / "meta" / "runs").glob("*.json"))) if (folder / "meta" / "runs").exists() else 0
+
+
+def no_temp_files(folder: Path) -> bool:
+    return not [p for p in folder.parent.rglob("*.tmp")]
+
+
+# --- names and booleans -----------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["..", ".", "a/b", "", ".hidden", "x/../.."])
+def test_unsafe_dataset_names_are_refused(tmp_path, name):
+    with pytest.raises(ConfigError, match=r"^dataset\.name = "):
+        generate.generate(config(tmp_path / "missing-root", f"dataset.name='{name}'"), progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # nothing written, not even the root
+
+
+# --- overwrite ----------------------------------------------------------------------------
+
+def test_overwrite_keeps_the_old_dataset_until_the_new_one_is_complete(tmp_path, reference):
+    folder = generate.generate(config(tmp_path, "pool=sequential"), progress=False)
+    before = dataset_fingerprint(folder)
+    # a new config that fails in every run: the old dataset must survive untouched
+    with pytest.raises(generate.RunsFailed):
+        generate.generate(config(tmp_path, "pool=sequential", "dataset.overwrite=true",
+                                 "irregularity.roughness.offset_db=30"), progress=False)
+    assert dataset_fingerprint(folder) == before == reference
+    # a bad cluster address fails before anything is touched
+    env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="1s")
+    proc = cli(tmp_path, "dataset.overwrite=true", "pool=dask", "pool.address=tcp://127.0.0.1:9",
+               f"dataset.root={tmp_path}", env=env)
+    proc.communicate(timeout=120)
+    assert proc.returncode != 0
+    assert dataset_fingerprint(folder) == before
+    # a complete overwrite swaps the new dataset in and leaves no staging folder
+    generate.generate(config(tmp_path, "pool=sequential", "dataset.overwrite=true", "sim.length_m=100"),
+                      progress=False)
+    assert storage.read_info(folder)["config"]["sim"]["length_m"] == 100.0
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "logs") == ["tiny"]  # no staging left
+
+
+def test_base_overwrite_does_not_touch_sweep_results(tmp_path):
+    sweep = subprocess.run([sys.executable, "-m", "pipeline.generate", "-m", *BASE, "dataset.n_runs=1",
+                            "sim.speed_kmh=60,100", f"dataset.root={tmp_path / 'data'}",
+                            f"paths.log_dir={tmp_path / 'logs'}", "pool=sequential"],
+                           cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert sweep.returncode == 0, sweep.stderr
+    results = sorted((tmp_path / "data" / "tiny.sweep").rglob("runs.parquet"))
+    assert len(results) == 2
+    generate.generate(config(tmp_path / "data", "dataset.n_runs=1", "pool=sequential", "dataset.overwrite=true"),
+                      progress=False)
+    assert sorted((tmp_path / "data" / "tiny.sweep").rglob("runs.parquet")) == results
+
+
+# --- one writer ---------------------------------------------------------------------------
+
+def test_second_writer_is_refused_naming_the_holder(tmp_path):
+    folder = tmp_path / "data" / "tiny"
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        lock_path(folder).parent.mkdir(parents=True)
+        lock_path(folder).write_text(json.dumps({"host": os.uname().nodename, "pid": holder.pid, "started": "now"}))
+        proc = cli(tmp_path)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 1
+        assert err.strip().splitlines() == [err.strip()] and f"being written by pid {holder.pid}" in err
+        assert not folder.exists()
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_stale_lock_of_a_dead_process_is_taken_over(tmp_path, reference):
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    folder = tmp_path / "tiny"
+    lock_path(folder).write_text(json.dumps({"host": os.uname().nodename, "pid": dead.pid, "started": "then"}))
+    assert dataset_fingerprint(generate.generate(config(tmp_path, "pool=sequential"), progress=False)) == reference
+    assert not lock_path(folder).exists()
+
+
+def test_loader_refuses_a_dataset_being_written_or_incomplete(tmp_path):
+    folder = generate.generate(config(tmp_path, "pool=sequential", "dataset.n_runs=1"), progress=False)
+    with dataset_lock(folder):  # this process holds the lock: its own reads are fine
+        assert len(storage.load(folder)) > 0
+    info = folder / "meta" / "info.json"
+    text = info.read_text()
+    info.write_text(text.replace('"status": "complete"', '"status": "incomplete"'))
+    with pytest.raises(storage.DatasetError, match="incomplete"):
+        storage.load(folder)
+    with pytest.warns(UserWarning, match="incomplete"):
+        assert len(storage.load(folder, allow_incomplete=True)) > 0
+
+
+# --- resume -------------------------------------------------------------------------------
+
+def test_truncated_part_file_is_named_and_redone(tmp_path, reference, caplog):
+    folder = generate.generate(config(tmp_path, "pool=sequential"), progress=False)
+    part = storage.run_paths(folder, 2)["signals"]
+    part.write_bytes(part.read_bytes()[: part.stat().st_size // 2])
+    with pytest.raises(storage.DatasetError, match=str(part)):
+        storage.load(folder)
+    generate.generate(config(tmp_path, "pool=sequential"), progress=False)
+    assert f"run 2 is redone: {part} is unreadable" in caplog.text
+    assert dataset_fingerprint(folder) == reference
+
+
+def test_lowered_run_count_is_refused_with_the_diff(tmp_path):
+    generate.generate(config(tmp_path, "pool=sequential", "dataset.n_runs=2"), progress=False)
+    with pytest.raises(ConfigError, match=r"dataset\.n_runs: 2 -> 1"):
+        generate.generate(config(tmp_path, "pool=sequential", "dataset.n_runs=1"), progress=False)
+    assert len(storage.load_runs(tmp_path / "tiny")) == 2
+
+
+# --- transient failures -----------------------------------------------------------------
+
+def test_disk_full_is_transient_and_retried(tmp_path, reference, monkeypatch):
+    """An injected ENOSPC in run 1: not stored as a result, the command fails, the rerun
+    retries it and the data equal an uninterrupted run's."""
+    real = storage.writer._write_parquet
+    calls = {"n": 0}
+
+    def full_disk_once(path, table):
+        if "run_id=1" in str(path) and calls["n"] == 0:
+            calls["n"] += 1
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(path, table)
+
+    monkeypatch.setattr(storage.writer, "_write_parquet", full_disk_once)
+    with pytest.raises(generate.RunsFailed, match="1 did not finish"):
+        generate.generate(config(tmp_path, "pool=sequential"), progress=False)
+    folder = tmp_path / "tiny"
+    assert not (folder / "meta" / "runs" / "1.json").exists()  # never stored as a failed run
+    assert storage.read_info(folder)["status"] == "incomplete"
+    generate.generate(config(tmp_path, "pool=sequential"), progress=False)
+    assert dataset_fingerprint(folder) == reference
+    assert no_temp_files(folder)
+
+
+def test_a_real_full_disk_on_a_small_tmpfs(tmp_path, reference, monkeypatch):
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip("needs root and tmpfs (the injected ENOSPC test covers the logic)")
+    try:
+        monkeypatch.setattr(generate, "SIGNAL_BYTES_PER_ROW", 1.0)  # let it start: the estimate is not the test
+        with pytest.raises(generate.RunsFailed, match="did not finish"):
+            generate.generate(config(mount, "pool=sequential"), progress=False)
+        folder = mount / "tiny"
+        done = {int(p.stem) for p in (folder / "meta" / "runs").glob("*.json")}
+        assert done != set(range(4))
+        kept = {rid: storage.check_part_file(storage.run_paths(folder, rid)["signals"]) for rid in done}
+        assert all(problem is None for problem in kept.values())  # what finished is whole
+        subprocess.run(["mount", "-o", "remount,size=64m", str(mount)], check=True)
+        generate.generate(config(mount, "pool=sequential"), progress=False)
+        assert dataset_fingerprint(folder) == reference
+    finally:
+        subprocess.run(["umount", str(mount)], check=False)
+
+
+def test_refuses_to_start_without_disk_space(tmp_path, monkeypatch):
+    monkeypatch.setattr(generate.shutil, "disk_usage", lambda path: shutil_usage(total=10**6, used=10**6 - 1000,
+                                                                                  free=1000))
+    with pytest.raises(ConfigError, match=r"needs about .* GB, only 0\.00 GB are free"):
+        generate.generate(config(tmp_path, "pool=sequential"), progress=False)
+    assert not (tmp_path / "tiny" / "runs.parquet").exists()
+
+
+# --- killed processes and Ctrl-C -----------------------------------------------------------
+
+def test_killed_worker_costs_only_its_run(tmp_path, reference):
+    proc = cli(tmp_path, "pool.n_jobs=2")
+    wait_for(lambda: len(children(proc.pid)) >= 2 and records_done(tmp_path / "data" / "tiny") >= 1, 120,
+             "workers and a first finished run")
+    workers = children(proc.pid)
+    os.kill(max(workers), signal.SIGKILL)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert "a worker died" in out + err
+    assert dataset_fingerprint(tmp_path / "data" / "tiny") == reference
+
+
+def test_killed_main_process_stops_its_workers(tmp_path):
+    proc = cli(tmp_path, "pool.n_jobs=2", "dataset.n_runs=8", "sim.length_m=300")
+    wait_for(lambda: len(children(proc.pid)) >= 2 and records_done(tmp_path / "data" / "tiny") >= 1, 120,
+             "workers at work")
+    workers = children(proc.pid)
+    proc.kill()
+    proc.communicate()
+    wait_for(lambda: not any(alive(w) for w in workers), 10, "the workers to stop")
+
+
+def test_ctrl_c_prints_one_line_cleans_up_and_resumes(tmp_path, reference):
+    proc = cli(tmp_path, "pool.n_jobs=2", start_new_session=True)
+    folder = tmp_path / "data" / "tiny"
+    wait_for(lambda: records_done(folder) >= 1, 120, "a finished run")
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("interrupted: ") and last.endswith("runs done; run the same command to resume"), err
+    assert "Traceback" not in err
+    assert no_temp_files(folder)
+    done = records_done(folder)
+    assert 1 <= done <= 4
+    rerun = cli(tmp_path, "pool.n_jobs=2")
+    _, err = rerun.communicate(timeout=300)
+    assert rerun.returncode == 0, err
+    assert dataset_fingerprint(folder) == reference
