@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: dataset test test-all validate train bench clean-data
+.PHONY: dataset test test-all validate train bench mutation clean-data
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -36,5 +36,12 @@ train: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m pipeline.bench $(ARGS)
 
+## mutation testing of physics, simulation and storage (mutmut; MUTATION_BUDGET_S caps the run)
+MUTATION_BUDGET_S ?= 3600
+mutation: $(STAMP)
+	rm -rf mutants
+	-timeout $(MUTATION_BUDGET_S) $(VENV)/bin/mutmut run --max-children 2
+	$(PY) tests/mutation_score.py
+
 clean-data:
-	rm -rf data/validation data/datasets data/models data/bench outputs multirun
+	rm -rf data/validation data/datasets data/models data/bench outputs multirun logs mutants

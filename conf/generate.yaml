@@ -19,7 +19,7 @@ sim:
   length_m: 500.0              # track section per run
   lead_in_m: 20.0              # run-in before x = 0 (static start transients decay here)
   step_s: auto                 # auto: largest 1/(n output_rate_hz) with period error (2 pi f h)^2/12 < 0.5 %
-                               # at the run's highest f_sim (1 ms up to 35 Hz, else 0.5 ms); or seconds
+                               # at the run's highest f_sim (1 ms up to ~39 Hz, 0.5 ms up to ~78 Hz); or seconds
   output_rate_hz: 1000.0       # sensor sample rate; 1/output_rate_hz must be a multiple of step_s
   sleeper_stiffness_modulation: 0.1   # relative amplitude of the k_sl harmonic, period L_sl
   accelerometer_noise_ms2: 0.0 # std of white noise added to the measured acceleration

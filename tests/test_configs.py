@@ -82,6 +82,13 @@ def run_cli(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
     (["pipeline.generate", "dataset.name=.."], "dataset.name = '..'"),
     (["pipeline.generate", "-m", "sim.speed_kmh=60,500"], "sim.speed_kmh = 500"),
     (["pipeline.validate", "heights_m=[0.0]"], "heights_m = [0.0]"),
+    # values that used to pass the checks and then hang or crash
+    (["pipeline.generate", "sim.output_rate_hz=1e9"], "sim.output_rate_hz = 1000000000.0"),
+    (["pipeline.generate", "sim.step_s=1e-9"], "sim.step_s = 1e-09"),
+    (["pipeline.generate", "sim.length_m=1e12"], "sim.length_m = 1000000000000.0"),
+    (["pipeline.generate", "dataset.seed=true"], "dataset.seed"),
+    (["pipeline.generate", "sim.payload_kg=[0,inf]"], "sim.payload_kg = [0.0, inf]"),
+    (["pipeline.generate", "sim.payload_kg=[a,b]"], "sim.payload_kg"),
 ])
 def test_cli_config_error_is_one_line_exit_2_and_leaves_nothing(tmp_path, args, key):
     result = run_cli(tmp_path, *args)

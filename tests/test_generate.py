@@ -182,3 +182,27 @@ def test_hydra_multirun_one_dataset_per_job(tmp_path, launcher):
     assert sorted(set(runs.column("sim.speed_kmh").to_pylist())) == [60, 80]
     info = json.loads((sweep / folders[0] / "meta" / "info.json").read_text())
     assert info["config"]["sim"]["speed_kmh"] == 60.0
+
+
+def test_runs_differ_in_parameters_and_signals(tiny):
+    runs = dataset.load_runs(tiny).set_index("run_id")
+    assert runs.seed.nunique() == 2
+    for column in ("base_e_su_pa", "base_h_su_m", "base_rho_su_kgm3", "z_irr_rms_m"):
+        assert runs[column].nunique() == 2, column
+    signals = dataset.load(tiny, axles=[1], columns=["t_s", "acc_ms2"])
+    a, b = (g.acc_ms2.to_numpy() for _, g in signals.groupby("run_id"))
+    n = min(a.size, b.size)
+    assert np.corrcoef(a[:n], b[:n])[0, 1] < 0.5  # independent irregularities, not one run twice
+
+
+def test_payload_changes_car_body_mass_and_the_measured_wheel_load(tmp_path):
+    """8 t of passengers on the car body: + 8 t in runs.parquet and + m g / 4 per axle in the
+    mean wheel/rail contact force (closed form: the load is shared by four axles)."""
+    payload_kg = 8000.0
+    empty = generate.generate(config(tmp_path / "a", "sim.length_m=40", "dataset.n_runs=1"), progress=False)
+    loaded = generate.generate(config(tmp_path / "b", "sim.length_m=40", "dataset.n_runs=1",
+                                      f"sim.payload_kg=[{payload_kg},{payload_kg}]"), progress=False)
+    mass = [dataset.load_runs(r).car_body_mass_kg.iloc[0] for r in (empty, loaded)]
+    assert mass[1] - mass[0] == pytest.approx(payload_kg)
+    force = [dataset.load(r, columns=["contact_force_n"]).contact_force_n.mean() for r in (empty, loaded)]
+    assert force[1] - force[0] == pytest.approx(payload_kg * 9.81 / 4, rel=0.02)

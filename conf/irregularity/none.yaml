@@ -1,5 +1,5 @@
-# No track irregularity and no rail roughness: z(x) = 0 (only for debugging: nothing
-# excites the subgrade mode, so pipeline.irregularity.check_excitation rejects it).
+# No track irregularity and no rail roughness: z(x) = 0. For debugging and static checks
+# only: nothing excites the subgrade mode (the excitation check is skipped for it).
 spectrum: none
 fra_class: null
 wavelength_min_m: 0.2

@@ -43,12 +43,13 @@ def plot_run(root: str | Path, run_id: int, path: str | Path, axle: int = 1) -> 
     ax_freq.plot(profile.x_m, profile.fsim_hz, label="f_sim (standstill MBS)")
     ax_freq.set_ylabel("subgrade frequency [Hz]")
     ax_freq.legend()
+    spacing_m = float(dataset.read_info(root)["config"]["infrastructure"]["sleeper_spacing_m"])
     band = f <= 100.0
     mesh = ax_spec.pcolormesh(x_spec, f[band], 10 * np.log10(power[band] + 1e-12), shading="auto", cmap="viridis")
     ax_spec.plot(profile.x_m, profile.fsim_hz, "w--", lw=1.2, label="f_sim")
     ax_spec.set(ylabel="frequency [Hz]", xlabel="position along the track x [m]",
                 title=f"axle {axle} acceleration spectrogram at {speed * 3.6:.0f} km/h (sleeper line at "
-                      f"{speed / 0.5:.0f} Hz for L_sl = 0.5 m)")
+                      f"{speed / spacing_m:.0f} Hz for L_sl = {spacing_m:g} m)")
     ax_spec.legend(loc="upper right")
     fig.colorbar(mesh, ax=ax_spec, label="PSD [dB re 1 (m/s^2)^2/Hz]", orientation="horizontal", pad=0.22)
     for ax in (ax_soil, ax_freq):
