@@ -97,3 +97,29 @@ def test_cli_config_error_is_one_line_exit_2_and_leaves_nothing(tmp_path, args, 
     assert len(lines) == 1 and lines[0].startswith("error: ") and key in lines[0], result.stderr
     assert "did you mean 'mixed'" in lines[0] or "mixd" not in key
     assert not (tmp_path / "logs").exists() and not (tmp_path / "data").exists()
+
+
+NON_NEGATIVE = {"primary_damping_nspm", "secondary_damping_nspm", "rail_mass_per_set_kg", "layer_damping_nspm",
+                "contact_damping_nspm"}
+
+
+@pytest.mark.parametrize("group, schema", [("vehicle", "Vehicle"), ("infrastructure", "Infrastructure")])
+def test_parameter_record_bounds(group, schema):
+    """Masses, stiffnesses and lengths must be > 0, dampings (and the rail share) >= 0."""
+    import dataclasses
+
+    from pipeline.physics import parameters
+
+    cls = getattr(parameters, schema)
+    nominal = dict(compose_app("generate", [])[group])
+    for f in dataclasses.fields(cls):
+        if "poisson_ratio" in f.name or f.type not in ("float", float):
+            continue
+        zero = dict(nominal, **{f.name: 0.0})
+        if f.name in NON_NEGATIVE:
+            assert getattr(build(cls, zero, group), f.name) == 0.0
+            with pytest.raises(ConfigError, match=rf"^{group}\.{f.name} = -1.0 is not allowed: a number >= 0$"):
+                build(cls, dict(nominal, **{f.name: -1.0}), group)
+        else:
+            with pytest.raises(ConfigError, match=rf"^{group}\.{f.name} = 0.0 is not allowed: a number > 0$"):
+                build(cls, zero, group)

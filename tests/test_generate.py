@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.dataset as pads
 import pytest
 from hydra import compose, initialize_config_dir
@@ -50,10 +51,12 @@ def test_layout_and_metadata(tiny):
 
 
 def test_readable_by_pandas_pyarrow_and_load(tiny):
-    plain = pd.read_parquet(tiny / "signals")
-    arrow = pads.dataset(tiny / "signals", partitioning="hive").to_table()
+    plain = pd.read_parquet(tiny / "signals", partitioning=None)  # run_id from the files (docs/data-format.md)
+    hive = pads.partitioning(pa.schema([("run_id", pa.int64())]), flavor="hive")
+    arrow = pads.dataset(tiny / "signals", partitioning=hive).to_table()
     loaded = dataset.load(tiny)
     assert len(plain) == arrow.num_rows == len(loaded) > 0
+    assert plain.run_id.dtype == np.int64 and arrow.schema.field("run_id").type == pa.int64()
     assert loaded.acc_ms2.dtype == np.float32 and loaded.t_s.dtype == np.float64
     one = dataset.load(tiny, run_ids=[1], axles=[2], columns=["t_s", "acc_ms2"])
     assert set(one.run_id) == {1} and len(one) == ((loaded.run_id == 1) & (loaded.axle == 2)).sum()
@@ -134,8 +137,11 @@ def test_failed_run_is_recorded_and_others_go_on(tmp_path):
     cfg = config(tmp_path, "sim.length_m=30", "irregularity.roughness.offset_db=30")
     with pytest.raises(generate.RunsFailed, match="2 of 2 runs failed"):
         generate.generate(cfg, progress=False)
+    records = sorted((tmp_path / "tiny" / "meta" / "runs").glob("*.json"))
+    written = [p.stat().st_mtime_ns for p in records]
     root = generate.generate(config(tmp_path, "sim.length_m=30", "irregularity.roughness.offset_db=30",
                                     "dataset.allow_failures=true"), progress=False)
+    assert [p.stat().st_mtime_ns for p in records] == written  # a physics failure is kept, not retried
     runs = dataset.load_runs(root)
     assert set(runs.status) == {"failed"}
     assert runs.error.str.contains("tensile wheel/rail contact").all()

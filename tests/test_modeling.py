@@ -112,3 +112,38 @@ def test_exactly_one_soil_measure():
     with pytest.raises(ValueError, match="exactly one soil stiffness measure"):
         ms.solve_modeling_solution(**NOMINAL, subgrade_height_m=3.0, youngs_modulus_pa=2e8,
                                    subgrade_stiffness_npm=2.57e8)
+
+
+def test_lumped_frequency_literal_values():
+    """Eq 5 by hand: sqrt((k_s1 + k_su) / (m_a + m_su + m_ba + m_sl)) / 2 pi with the paper's
+    nominal set (Table 3, h = 3 m: m_su 5441 kg, m_ba 408.1 kg; sleeper 330 kg; axle 1200 kg;
+    k_s1 3.6 MN/m; k_su 257 MN/m): 29.9093 Hz (the paper: f1 = 29.91 Hz); the 1-DoF variant
+    (no vehicle): 32.4582 Hz."""
+    assert ms.lumped_frequency(2.57e8, 5441.0, 408.1, 330.0, 3.6e6, 1200.0) == pytest.approx(29.9093, abs=5e-4)
+    assert ms.lumped_frequency(2.57e8, 5441.0, 408.1, 330.0) == pytest.approx(32.4582, abs=5e-4)
+
+
+@pytest.mark.parametrize("name, position, bad, zero_ok", [
+    ("subgrade_stiffness_npm", 0, -1.0, False),
+    ("subgrade_mass_kg", 1, -1.0, True),
+    ("ballast_mass_kg", 2, -1.0, True),
+    ("sleeper_mass_kg", 3, -1.0, True),
+    ("primary_stiffness_npm", 4, -1.0, True),
+    ("axle_mass_kg", 5, -1.0, True),
+])
+def test_lumped_frequency_names_each_bad_argument(name, position, bad, zero_ok):
+    args = [2.57e8, 5441.0, 408.1, 330.0, 3.6e6, 1200.0]
+    args[position] = bad
+    with pytest.raises(ValueError, match=rf"^{name} must be finite and (>|>=) 0 \(-1 given\)"):
+        ms.lumped_frequency(*args)
+    args[position] = 0.0
+    if zero_ok:
+        assert ms.lumped_frequency(*args) > 0
+    else:
+        with pytest.raises(ValueError, match=rf"^{name} must be finite and > 0"):
+            ms.lumped_frequency(*args)
+
+
+def test_lumped_frequency_needs_some_mass():
+    with pytest.raises(ValueError, match=r"total lumped mass m_1 \(kg\) must be finite and > 0"):
+        ms.lumped_frequency(2.57e8, 0.0, 0.0, 0.0)

@@ -295,3 +295,15 @@ def test_ctrl_c_prints_one_line_cleans_up_and_resumes(tmp_path, reference):
     _, err = rerun.communicate(timeout=300)
     assert rerun.returncode == 0, err
     assert dataset_fingerprint(folder) == reference
+
+
+def test_n_jobs_is_capped_at_cores_and_runs(tmp_path, caplog, reference):
+    """pool.n_jobs=1000 would start 1000 workers: it is capped (with a log line) and the data
+    are the same."""
+    import logging
+
+    caplog.set_level(logging.INFO)
+    folder = generate.generate(config(tmp_path, "pool.n_jobs=1000"), progress=False)
+    cores = os.cpu_count()
+    assert f"pool.n_jobs = 1000 capped at {min(cores, 4)} ({cores} cores, 4 runs to do)" in caplog.text
+    assert dataset_fingerprint(folder) == reference

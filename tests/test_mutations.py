@@ -1,0 +1,75 @@
+"""One-line mutations of the code, each of which a fast test must catch.
+
+Each case copies the repository to a temporary folder, applies one mutation (an exact,
+unique text replacement), runs the fast tests named for it and expects them to FAIL. The
+unmutated copy passes the same tests (checked once). Slow: run with ``make test-all``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+IGNORE = shutil.ignore_patterns(".venv", ".git", "data", "logs", "mutants", "__pycache__", "*.egg-info", ".pytest_cache")
+
+#: (name, file, original text, mutated text, tests that must catch it)
+MUTATIONS = [
+    ("pool=dask/ray silently running on loky", "pipeline/generation/pool.py",
+     "joblib.parallel_config(backend=pool.backend)", 'joblib.parallel_config(backend="loky")',
+     ["tests/test_generate.py::test_cluster_backends_give_identical_data"]),
+    ("failed runs retried on resume", "pipeline/generation/folder.py",
+     "        records[rid] = record\n", "        if record.get('status') == 'ok':\n            records[rid] = record\n",
+     ["tests/test_generate.py::test_failed_run_is_recorded_and_others_go_on"]),
+    ("atomic_dir deleting the old folder before the new one is in place", "pipeline/storage/atomic.py",
+     "        os.replace(final, old)\n", "        shutil.rmtree(final)\n        old.mkdir()\n",
+     ["tests/test_atomic.py"]),
+    ("wrong FRA coefficient for class 2", "pipeline/track/irregularity.py",
+     "2: 1.0181,", "2: 1.0811,", ["tests/test_references.py"]),
+    ("every run given the same seed", "pipeline/generation/run.py",
+     "spawn_key=(int(run_id),)", "spawn_key=(0,)", ["tests/test_generate.py::test_runs_differ_in_parameters_and_signals"]),
+    ("payload ignored", "pipeline/generation/run.py",
+     'loaded_vehicle(config.vehicle, conditions["payload_kg"])', "loaded_vehicle(config.vehicle, 0.0)",
+     ["tests/test_generate.py::test_payload_changes_car_body_mass_and_the_measured_wheel_load"]),
+]
+
+
+def run_tests(copy: Path, tests: list[str]) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(copy))
+    return subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-m", "not slow",
+                           *tests], cwd=copy, env=env, capture_output=True, text=True, timeout=900)
+
+
+@pytest.fixture(scope="module")
+def pristine(tmp_path_factory) -> Path:
+    copy = tmp_path_factory.mktemp("pristine") / "repo"
+    shutil.copytree(ROOT, copy, ignore=IGNORE)
+    return copy
+
+
+@pytest.mark.slow
+def test_unmutated_copy_passes_and_imports_itself(pristine):
+    tests = sorted({t for *_, ts in MUTATIONS for t in ts})
+    result = run_tests(pristine, tests)
+    assert result.returncode == 0, result.stdout[-3000:]
+    where = subprocess.run([sys.executable, "-c", "import pipeline; print(pipeline.__file__)"], cwd=pristine,
+                           env=dict(os.environ, PYTHONPATH=str(pristine)), capture_output=True, text=True)
+    assert where.stdout.strip().startswith(str(pristine))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, path, old, new, tests", MUTATIONS, ids=[m[0] for m in MUTATIONS])
+def test_mutation_is_caught(tmp_path, name, path, old, new, tests):
+    copy = tmp_path / "repo"
+    shutil.copytree(ROOT, copy, ignore=IGNORE)
+    source = copy / path
+    text = source.read_text()
+    assert text.count(old) == 1, f"the mutation anchor of {name!r} is not unique in {path}"
+    source.write_text(text.replace(old, new))
+    result = run_tests(copy, tests)
+    assert result.returncode == 1, f"mutation {name!r} survived:\n{result.stdout[-3000:]}"
