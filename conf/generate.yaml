@@ -8,6 +8,7 @@ defaults:
   - modeling: eq7
   - profile: mixed
   - irregularity: german_low
+  - sensor: ideal             # accelerometer chain: ideal (the solver state) or axlebox
   - pool: loky
   - _self_
   - dataset: small   # after _self_: a dataset preset may set sim.* (e.g. length_m)
@@ -22,5 +23,5 @@ sim:
                                # at the run's highest f_sim (1 ms up to ~39 Hz, 0.5 ms up to ~78 Hz); or seconds
   output_rate_hz: 1000.0       # sensor sample rate; 1/output_rate_hz must be a multiple of step_s
   sleeper_stiffness_modulation: 0.1   # relative amplitude of the k_sl harmonic, period L_sl
-  accelerometer_noise_ms2: 0.0 # std of white noise added to the measured acceleration
+  observable_ratio_max: 1.25   # label_observable is false where f1 / f_sim is above this (or below 1 / this)
   profile_dx_m: 0.25           # grid of the support profile and of profiles/

@@ -44,10 +44,11 @@ features:
                             # (false: one sample per (run, axle, window))
   use_speed: true           # add speed_ms from runs.parquet (no track parameters, ever)
 
-# held-out runs: no run has windows on both sides
+# held-out runs: no run has windows on both sides. Default: the dataset's test split
+# (meta/splits.json); the training runs are all the others (its validation split included)
 split:
-  test_fraction: 0.25       # share of the ok runs held out (>= 1 run, >= 1 left to train)
-  test_run_ids: null        # or an explicit list of held-out run ids
+  test_fraction: 0.25       # datasets without meta/splits.json: share of the ok runs held out
+  test_run_ids: null        # or an explicit list of held-out run ids (instead of the test split)
   cv_folds: 0               # >= 2: also GroupKFold (by run) MAE over the training runs
 
 plots:

@@ -9,8 +9,10 @@ defaults:
 
 output_dir: ${paths.data_dir}/validation
 heights_m: [2.0, 3.0, 4.0, 5.0, 6.0, 10.0]
-# diameter methods compared in the report; eq7 is the paper's
+# diameter methods compared in the report (for infrastructure.spring_basis); eq7 is the paper's
 methods: [eq7, chain, mbs]
+# readings of the paper's k_i,sl and k_i,ba (per rail or per set) whose findings the report checks (eq7)
+spring_bases: [per_rail, per_set]
 # paper Table 4: each parameter varied alone, the others nominal
 sensitivity:
   k_su_npm:

@@ -13,6 +13,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pipeline"
 #: bottom first; a module may import its own layer and the layers below it
 LAYERS = ["config", "physics", "track", "simulation", "storage", "generation", "learning", "analysis"]
 ENTRY_POINTS = {"generate", "train", "validate", "bench"}  # python -m pipeline.<name>
+FACADES = {"data": "learning"}  # pipeline.<name> re-exports that layer's API and sits at its level
 
 
 def layer_of(module: str) -> int:
@@ -21,6 +22,8 @@ def layer_of(module: str) -> int:
         raise ValueError(module)
     if parts[1:2] and parts[1] in ENTRY_POINTS:
         return len(LAYERS)
+    if parts[1:2] and parts[1] in FACADES:
+        return LAYERS.index(FACADES[parts[1]])
     if len(parts) == 1 or parts[1] not in LAYERS:
         return -1  # the package root (its __version__) sits below everything
     return LAYERS.index(parts[1])
@@ -69,6 +72,12 @@ def test_imports_point_downwards(path):
 def test_only_the_simulation_layer_imports_exudyn(path):
     uses_exudyn = any(t.split(".")[0] == "exudyn" for t in imports(path))
     assert not uses_exudyn or module_name(path).startswith("pipeline.simulation"), module_name(path)
+
+
+def test_the_data_facade_sits_at_the_learning_level():
+    assert layer_of("pipeline.data") == LAYERS.index("learning")
+    assert layer_of("pipeline.data") > layer_of("pipeline.storage.reader")  # it may import storage
+    assert layer_of("pipeline.data") < layer_of("pipeline.analysis.bench")  # and analysis may import it
 
 
 def test_layer_check_sees_an_upward_import(tmp_path):

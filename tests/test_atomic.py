@@ -251,6 +251,7 @@ def test_signal_writer_disk_full_in_the_second_chunk(dataset, monkeypatch):
         return real_write_table(self, table, *args, **kwargs)
 
     monkeypatch.setattr(pq.ParquetWriter, "write_table", disk_full_on_second)
+    monkeypatch.setattr(D.writer, "ROW_GROUP_ROWS", 40)  # one row group (one write) per chunk of 40 rows
     with pytest.raises(OSError):
         D.write_run_chunks(dataset, 4, chunks(4), profile(4))
     monkeypatch.undo()

@@ -30,7 +30,7 @@ def compose_app(name: str, overrides: list[str]):
 
 
 GENERATE_GROUPS = ["vehicle", "infrastructure", "modeling", "profile", "profile/soil", "profile/nuisance",
-                   "irregularity", "pool", "dataset", "paths"]
+                   "irregularity", "sensor", "pool", "dataset", "paths"]
 CASES = [(g, o) for g in GENERATE_GROUPS for o in options(g)]
 
 
@@ -50,6 +50,30 @@ def test_generate_option_composes_and_validates(group, option):
 @pytest.mark.parametrize("profile", options("profile"))
 def test_every_preset_with_every_profile_validates(preset, profile):
     build(GenerateConfig, compose_app("generate", [f"dataset={preset}", f"profile={profile}"]))
+
+
+def test_training_presets_use_the_realistic_sensor_chain():
+    # the presets that feed training measure through the axle-box chain; the others are ideal
+    for preset, sensor in (("train_small", "axlebox"), ("default", "axlebox"), ("small", "ideal"), ("tiny", "ideal")):
+        config = build(GenerateConfig, compose_app("generate", [f"dataset={preset}"]))
+        assert config.sensor.name == sensor, preset
+    axlebox = build(GenerateConfig, compose_app("generate", ["dataset=train_small"])).sensor
+    assert axlebox.antialias and axlebox.highpass_hz == 0.5 and axlebox.range_ms2 == pytest.approx(50 * 9.81)
+    assert not axlebox.gravity_offset and axlebox.noise_density_ms2_per_rthz > 0
+    # the solver step stays the auto rule (1 ms unless f_sim needs finer): the chain does not change it
+    assert build(GenerateConfig, compose_app("generate", ["dataset=train_small"])).sim.step_s == "auto"
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["sensor=axlebox", "sensor.gravity_offset=true"],
+     r"^sensor\.gravity_offset = True is not allowed: false when highpass_hz is set"),
+    (["sensor.highpass_hz=600"], r"^sensor\.highpass_hz = 600\.0 is not allowed: below half the output rate"),
+    (["sensor.passband=0.5"], r"^sensor\.passband = 0\.5 is not allowed: a number > 0 and < 0\.5"),
+    (["sensor.range_ms2=-1"], r"^sensor\.range_ms2 = -1\.0 is not allowed: a number > 0 \(or null\)"),
+])
+def test_bad_sensor_settings_are_named(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        build(GenerateConfig, compose_app("generate", overrides))
 
 
 def test_tiny_track_refuses_profiles_that_do_not_fit():
@@ -77,6 +101,7 @@ def run_cli(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize("args, key", [
     (["pipeline.generate", "sim.speed_kmh=-5"], "sim.speed_kmh = -5"),
     (["pipeline.generate", "profile=mixd"], "profile = 'mixd' is not allowed: one of"),
+    (["pipeline.generate", "sensor=axlebx"], "sensor = 'axlebx' is not allowed: one of ['axlebox', 'ideal']"),
     (["pipeline.generate", "vehicle.axle_mass_kgg=1"], "vehicle.axle_mass_kgg"),
     (["pipeline.generate", "dataset.overwrite=no"], "dataset.overwrite = 'no' is not allowed: true or false"),
     (["pipeline.generate", "dataset.name=.."], "dataset.name = '..'"),

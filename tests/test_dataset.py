@@ -102,7 +102,7 @@ def test_profiles_round_trip(root):
     for rid, g in prof.groupby("run_id"):
         assert np.all(np.diff(g["x_m"].to_numpy()) > 0)
         assert (g["k_ba_npm"] == rid).all()
-    sub = D.load_profiles(root, run_ids=[7], columns=["x_m", "z_irr_m"])
+    sub = D.load_profiles(root, run_ids=[7], columns=["z_irr_m"])
     assert list(sub.columns) == ["run_id", "x_m", "z_irr_m"]
     assert set(sub.run_id) == {7}
 
@@ -123,12 +123,12 @@ def test_dataframe_input_and_run_id_column(tmp_path):
 
 
 def test_filters(root):
-    df = D.load(root, run_ids=[1, 7], axles=[2, 4], columns=["t_s", "acc_ms2"])
-    assert list(df.columns) == ["run_id", "t_s", "acc_ms2"]
+    df = D.load(root, run_ids=[1, 7], axles=[2, 4], columns=["acc_ms2", "t_s"])
+    assert list(df.columns) == ["run_id", "axle", "t_s", "acc_ms2"]  # the key columns are always kept, first
     assert len(df) == 2 * 2 * 50
     assert sorted(df.run_id.unique()) == [1, 7]
     full = D.load(root)
-    exp = full[full.run_id.isin([1, 7]) & full.axle.isin([2, 4])][["run_id", "t_s", "acc_ms2"]]
+    exp = full[full.run_id.isin([1, 7]) & full.axle.isin([2, 4])][["run_id", "axle", "t_s", "acc_ms2"]]
     pd.testing.assert_frame_equal(df, exp.reset_index(drop=True))
 
     one = D.load(root, run_ids=0, axles=1)
@@ -156,20 +156,22 @@ def test_hive_layout_and_plain_readers(root):
         assert dirs == ["run_id=0", "run_id=1", "run_id=7"]
         for d in dirs:
             assert [p.name for p in (root / kind / d).iterdir()] == ["part-0.parquet"]
-        # run_id lives only in the path (hive convention)
-        assert "run_id" not in pq.read_schema(root / kind / "run_id=0" / "part-0.parquet").names
+        # run_id is in the path (hive) and in the file, as int64, first
+        field = pq.read_schema(root / kind / "run_id=7" / "part-0.parquet").field(0)
+        assert field.name == "run_id" and field.type == pa.int64()
 
-    pdf = pd.read_parquet(root / "signals")
+    pdf = pd.read_parquet(root / "signals", partitioning=None)  # the files' run_id column
     assert len(pdf) == 3 * 50 * N_AXLES
-    assert sorted(pdf["run_id"].astype(int).unique()) == [0, 1, 7]
+    assert pdf["run_id"].dtype == np.int64 and sorted(pdf["run_id"].unique()) == [0, 1, 7]
     assert pdf["acc_ms2"].dtype == np.float32
 
-    dset = ds.dataset(root / "signals", format="parquet", partitioning="hive")
+    hive = ds.partitioning(pa.schema([("run_id", pa.int64())]), flavor="hive")  # prunes directories
+    dset = ds.dataset(root / "signals", format="parquet", partitioning=hive)
     t = dset.to_table(filter=ds.field("run_id") == 7)
-    assert t.num_rows == 50 * N_AXLES
-    assert t.schema.field("t_s").type == pa.float64()
+    assert t.num_rows == 50 * N_AXLES and set(t["run_id"].to_pylist()) == {7}
+    assert t.schema.field("t_s").type == pa.float64() and t.schema.field("run_id").type == pa.int64()
 
-    prof = pd.read_parquet(root / "profiles")
+    prof = pd.read_parquet(root / "profiles", partitioning=None)
     assert len(prof) == 60
 
 
@@ -207,15 +209,16 @@ def test_info_extra_and_errors(tmp_path):
 def test_schema_version_mismatch(root):
     path = root / "meta" / "info.json"
     info = json.loads(path.read_text())
-    info["schema_version"] = "2.0"
+    info["schema_version"] = "3.0"
     path.write_text(json.dumps(info))
-    with pytest.raises(D.SchemaVersionError, match="2.0"):
+    with pytest.raises(D.SchemaVersionError, match="3.0"):
         D.read_info(root)
     with pytest.raises(D.SchemaVersionError):
         D.load(root)
-    info["schema_version"] = "1.7"  # same major: fine
-    path.write_text(json.dumps(info))
-    D.read_info(root)
+    for readable in ("2.7", "1.0"):  # same major, and the previous major (run_id from the path)
+        info["schema_version"] = readable
+        path.write_text(json.dumps(info))
+        D.read_info(root)
     del info["schema_version"]
     path.write_text(json.dumps(info))
     with pytest.raises(D.SchemaVersionError, match="no schema_version"):
@@ -294,7 +297,7 @@ def test_crash_mid_signal_write(tmp_path, monkeypatch):
     write_info_min(r)
     assert set(D.load(r).run_id) == {0}
     assert set(D.load_profiles(r).run_id) == {0}  # orphan profile not served
-    pd.read_parquet(r / "signals")  # plain readers are not tripped by leftovers
+    pd.read_parquet(r / "signals", partitioning=None)  # plain readers are not tripped by leftovers
 
 
 def test_crash_when_rewriting_complete_run(tmp_path, monkeypatch):
@@ -325,19 +328,28 @@ def test_stale_temp_files_ignored_and_cleaned(tmp_path):
     (r / "profiles" / "run_id=3").mkdir(parents=True)
     D.writer._write_parquet(r / "profiles" / "run_id=3" / "part-0.parquet", pa.table({"x_m": [0.0]}))
     assert D.completed_run_ids(r) == {1}
-    assert len(pd.read_parquet(r / "signals")) == 50 * N_AXLES
+    assert len(pd.read_parquet(r / "signals", partitioning=None)) == 50 * N_AXLES
     assert D.clean_temp_files(r) == []  # too young
     os.utime(stale, (0, 0))
     assert D.clean_temp_files(r) == [stale] and not stale.exists()
 
 
-def test_chunked_write_and_crash(tmp_path):
+def test_chunked_write_and_crash(tmp_path, monkeypatch):
     r = tmp_path / "ds"
     full = pd.DataFrame(make_signals(4, n=100))
     chunks = (full.iloc[i:i + 64] for i in range(0, len(full), 64))
     assert D.write_run_chunks(r, 4, chunks, make_profile(4)) == len(full)
     meta = pq.read_metadata(D.run_paths(r, 4)["signals"])
-    assert meta.num_row_groups == -(-len(full) // 64)
+    assert meta.num_row_groups == 1  # chunks are buffered into one row group (up to ROW_GROUP_ROWS)
+    table = pq.read_table(D.run_paths(r, 4)["signals"])
+    np.testing.assert_array_equal(table["t_s"].to_numpy(), full["t_s"].to_numpy())  # in the chunks' order
+    monkeypatch.setattr(D.writer, "ROW_GROUP_ROWS", 128)
+    chunks = (full.iloc[i:i + 64] for i in range(0, len(full), 64))
+    D.write_run_chunks(r, 5, chunks, make_profile(5))
+    sizes = [pq.read_metadata(D.run_paths(r, 5)["signals"]).row_group(g).num_rows for g in range(4)]
+    assert sizes == [128, 128, 128, 16]  # full row groups of ROW_GROUP_ROWS, the rest last
+    monkeypatch.undo()
+    D.remove_run(r, 5)
     write_info_min(r)
     df = D.load(r)
     assert len(df) == len(full) and df["acc_ms2"].dtype == np.float32
@@ -405,7 +417,7 @@ def test_runs_table_heterogeneous(tmp_path):
     assert runs["seed"].tolist() == [2**62, 11, 12]
     assert runs["status"].tolist() == ["ok", "ok", "failed"]
     assert runs["error"].tolist() == ["", "", "diverged"]
-    assert list(runs.columns[:7]) == list(D.RUN_COLUMNS)
+    assert list(runs.columns[:len(D.RUN_COLUMNS)]) == list(D.RUN_COLUMNS)
     assert runs["h_su_m"].dtype == np.float64
     assert runs["h_su_m"].iloc[0] == 2.0 and np.isnan(runs["h_su_m"].iloc[1])
     assert np.isnan(runs["speed_ms"].iloc[1]) and np.isnan(runs["length_m"].iloc[1])
@@ -453,4 +465,4 @@ def test_empty_dataset_load(tmp_path):
     df = D.load(tmp_path)
     assert df.empty and df.columns[0] == "run_id"
     assert df["acc_ms2"].dtype == np.float32 and df["t_s"].dtype == np.float64
-    assert D.load_profiles(tmp_path, columns=["z_irr_m"]).columns.tolist() == ["run_id", "z_irr_m"]
+    assert D.load_profiles(tmp_path, columns=["z_irr_m"]).columns.tolist() == ["run_id", "x_m", "z_irr_m"]

@@ -8,17 +8,18 @@ from pipeline.physics import linear_model
 from pipeline.physics.topology import DOF_NAMES
 
 from pipeline.physics import modal
-from pipeline.simulation.drive_by import ContactLossError, DriveBySettings, choose_step, period_error, simulate_drive_by
+from pipeline.simulation.drive_by import DriveBySettings, choose_step, period_error, simulate_drive_by
 from pipeline.physics.elements import element_geometry, track_set
 from pipeline.track.irregularity import IrregularitySpec, synthesize
 from pipeline.simulation.model import CoachTrackModel
+from pipeline.simulation.sensor import SensorSpec
 from pipeline.simulation.solver import simulate
 from pipeline.config.typed import build
 from pipeline.track.profile_spec import ProfileSpec
 from pipeline.track.profiles import sample_profile
 from pipeline.track.ground_truth import build_track
 
-STEP_S = 1e-3  # what sim.step_s=auto picks below 37 Hz
+STEP_S = 1e-3  # what sim.step_s=auto picks below 39 Hz
 
 
 def undamped(vehicle, infrastructure, h_su_m=3.0):
@@ -52,16 +53,17 @@ def free_decay_frequency(vehicle, ts, step_s):
     mass = np.diagonal(system.mass, axis1=1, axis2=2)
     f_hand, shapes_hand = linear_model.undamped_modes(system)
     f_modal = modal.identify_subgrade_mode(f_hand, shapes_hand, mass).frequency_hz[0]
-    freqs, shapes = CoachTrackModel(vehicle, ts).undamped_modes()
+    freqs, shapes = CoachTrackModel(vehicle, ts).undamped_modes()  # linearised at the static state
     mode = modal.identify_subgrade_mode(freqs[None], shapes[None], mass)
-    assert mode.frequency_hz[0] == pytest.approx(f_modal, rel=1e-9)  # exudyn's eigen-solve agrees
+    # exudyn's eigen-solve agrees; 1e-6: it differentiates the Hertz contact numerically (measured 4e-8)
+    assert mode.frequency_hz[0] == pytest.approx(f_modal, rel=1e-6)
     shape = shapes[:, mode.index[0]] / np.abs(shapes[:, mode.index[0]]).max() * 1e-3
     result = simulate(CoachTrackModel(vehicle, ts), 1.0, step_s, 1e-3,
                       initial_displacement_m=dict(zip(DOF_NAMES, shape)))
     return f_modal, ring_frequency(result.t_s, result.subgrade_displacement_m[:, 0])
 
 
-@pytest.mark.parametrize("h_su_m", [6.0, 3.0, 2.0])  # f_sim 15, 28.6, 37 Hz
+@pytest.mark.parametrize("h_su_m", [6.0, 3.0, 2.0])  # f_sim 15, 29.3, 40.9 Hz
 def test_free_decay_rings_at_modal_subgrade_frequency(vehicle, infrastructure, h_su_m):
     # justifies the step: released from the subgrade mode shape, the undamped standstill
     # model rings at the modal f_sim (eigen-solve of the hand-assembled matrices, which
@@ -75,12 +77,13 @@ def test_free_decay_rings_at_modal_subgrade_frequency(vehicle, infrastructure, h
 
 
 def test_period_error_formula_matches_free_decay(vehicle, infrastructure):
-    # the rule behind sim.step_s=auto: (omega h)^2 / 12, checked at 1 ms on the 37 Hz case
+    # the rule behind sim.step_s=auto: (omega h)^2 / 12, checked at 1 ms on the 41 Hz case
+    # (h_su = 2 m), for which auto takes 0.5 ms: 1 ms would give 0.55 % > 0.5 %
     v, ts = undamped(vehicle, infrastructure, 2.0)
     f_modal, f_ring = free_decay_frequency(v, ts, 1e-3)
     measured = 1 - f_ring / f_modal
     assert measured == pytest.approx(period_error(f_modal, 1e-3), rel=0.2)
-    assert choose_step(f_modal, 1000.0) == 1e-3 and choose_step(45.0, 1000.0) == 5e-4
+    assert choose_step(f_modal, 1000.0) == 5e-4 and choose_step(38.0, 1000.0) == 1e-3
 
 
 def test_static_start_matches_wheel_load(vehicle, infrastructure):
@@ -100,14 +103,14 @@ def homogeneous_track(infrastructure, vehicle, e_su_pa, length_m, nuisance=False
     return build_track(profile, infrastructure, vehicle)
 
 
-def drive(vehicle, infrastructure, track, length_m, speed_ms=80 / 3.6, seed=3, **settings):
+def drive(vehicle, infrastructure, track, length_m, speed_ms=80 / 3.6, seed=3, summary=None, **settings):
     spec = build(IrregularitySpec, {"spectrum": "german_low", "fra_class": None, "wavelength_min_m": 0.2,
                                     "wavelength_max_m": 100.0, "dx_m": 0.025,
                                     "roughness": settings.pop("roughness", {"enabled": True})}, "irregularity")
     rng = np.random.default_rng(seed)
     x, z = synthesize(spec, length_m + 100.0, None, rng)
     s = DriveBySettings(speed_ms=speed_ms, length_m=length_m, **settings)
-    return simulate_drive_by(vehicle, infrastructure, track, (x - 50.0, z), s, rng)
+    return simulate_drive_by(vehicle, infrastructure, track, (x - 50.0, z), s, rng, summary=summary)
 
 
 def subgrade_peak_hz(signals, fsim, speed_ms=80 / 3.6, sleeper_spacing_m=0.5):
@@ -143,19 +146,39 @@ def test_spectrum_peak_moves_with_subgrade_stiffness(vehicle, infrastructure, e_
     assert abs(subgrade_peak_hz(drive(vehicle, infrastructure, track, 400.0), fsim) / fsim - 1) < 0.05
 
 
-def test_tensile_contact_is_an_error(vehicle, infrastructure):
+def test_wheel_lift_off_is_simulated_and_counted(vehicle, infrastructure):
+    # a rail 30 dB rougher than the ISO 3095 limit lifts the wheels: the Hertz contact lets
+    # them fly (force exactly 0, never tensile) and land again; the run completes and counts it
     track = homogeneous_track(infrastructure, vehicle, 1.9e8, 60.0)
-    with pytest.raises(ContactLossError, match="tensile wheel/rail contact force"):
-        drive(vehicle, infrastructure, track, 60.0, roughness={"enabled": True, "offset_db": 30.0})
+    summary = {}
+    signals = drive(vehicle, infrastructure, track, 60.0, roughness={"enabled": True, "offset_db": 30.0},
+                    summary=summary)
+    force = signals["contact_force_n"]
+    assert force.min() == 0.0 and np.all(force >= 0.0)
+    assert summary["n_liftoff_events"] > 0 and summary["min_contact_force_n"] == 0.0
+    assert 0.0 < summary["liftoff_time_s"] < 4 * 60.0 / (80 / 3.6)
+    # lift-offs at the output samples are a subset of those at the solver steps (here the same rate)
+    in_air = force == 0.0
+    assert summary["liftoff_time_s"] == pytest.approx(in_air.sum() * 1e-3, abs=1e-9)
+    # the mean contact force stays the static axle load (the coach does not fly away)
+    load = 9.81 * (vehicle.car_body_mass_kg / 4 + vehicle.bogie_mass_kg / 2 + vehicle.axle_mass_kg)
+    assert force.mean() == pytest.approx(load, rel=0.02)
+    # a smooth rail: no lift-off, the smallest force well above 0
+    calm = {}
+    drive(vehicle, infrastructure, track, 60.0, summary=calm)
+    assert calm["n_liftoff_events"] == 0 and calm["liftoff_time_s"] == 0.0 and calm["min_contact_force_n"] > 0.3 * load
 
 
 def test_accelerometer_noise_is_added(vehicle, infrastructure):
+    # white noise of density n: std n sqrt(f_out / 2) on every channel, the positions untouched
     track = homogeneous_track(infrastructure, vehicle, 1.9e8, 40.0)
     clean = drive(vehicle, infrastructure, track, 40.0)
-    noisy = drive(vehicle, infrastructure, track, 40.0, accelerometer_noise_ms2=0.5)
-    diff = noisy["acc_ms2"] - clean["acc_ms2"]
-    assert np.std(diff) == pytest.approx(0.5, rel=0.05)
+    density = 0.5 / np.sqrt(500.0)
+    noisy = drive(vehicle, infrastructure, track, 40.0, sensor=SensorSpec(noise_density_ms2_per_rthz=density))
+    for column in ("acc_ms2", "acc_bogie_ms2", "acc_bogie_centre_ms2", "acc_car_body_ms2"):
+        assert np.std(noisy[column] - clean[column]) == pytest.approx(0.5, rel=0.05), column
     np.testing.assert_array_equal(noisy["x_m"], clean["x_m"])
+    np.testing.assert_array_equal(noisy["contact_force_n"], clean["contact_force_n"])
 
 
 def test_track_feed_sends_small_steps_and_nothing_when_constant(vehicle, infrastructure):
@@ -179,3 +202,23 @@ def test_track_feed_sends_small_steps_and_nothing_when_constant(vehicle, infrast
     assert len(sent["contact_offset_m"]) == 900
     assert len(sent["ballast_stiffness_npm"]) == 1  # constant: sent once, at the start
     assert 10 < len(sent["sleeper_stiffness_npm"]) < 900  # the loss arrives in steps, not every step
+
+
+def test_a_diverged_solver_is_a_named_failure(vehicle, infrastructure, monkeypatch):
+    # a Newton that cannot converge (one iteration, unreachable tolerances, no step
+    # reduction) is the one dynamic reason a run fails: SolverDivergedError, with the time
+    from pipeline.simulation import solver
+
+    real = solver.dynamic_settings
+
+    def hopeless(*args, **kwargs):
+        settings = real(*args, **kwargs)
+        newton = settings.timeIntegration.newton
+        newton.maxIterations, newton.relativeTolerance, newton.absoluteTolerance = 1, 1e-30, 1e-30
+        settings.timeIntegration.adaptiveStep = False
+        return settings
+
+    monkeypatch.setattr(solver, "dynamic_settings", hopeless)
+    track = homogeneous_track(infrastructure, vehicle, 1.9e8, 40.0)
+    with pytest.raises(solver.SolverDivergedError, match=r"did not converge \(Newton failed at t = "):
+        drive(vehicle, infrastructure, track, 40.0)

@@ -13,9 +13,14 @@ c. the layer masses reach the solver (the response differs from a run without ma
 d. the sleeper-spacing modulation puts a line at v / L_sl (and nothing there without it);
 e. the track feed's 0.5 % tolerance: the applied stiffness and the quasi-static
    deflection follow a smooth stiffness ramp within it;
+f. timing: a step in the irregularity shows at the sample whose position reaches it, also
+   through the anti-alias filter (solver at 4x the output rate);
+g. no self-weight artefact: a track whose height (and so the sets' masses) changes at
+   constant stiffness leaves the axles where the axle load puts them;
+h. the bogie and car-body channels follow their bodies (levers, signs, pitch frequency);
 
 and the axle positions of feed and recorder against the hand-written schedule
-x_i(t) = x_i(0) + v t.
+x_i(t) = x_i(0) + v t, and the samples' times (on the grid, each the state at its time).
 
 The axle displacements and the subgrade displacements are not in ``simulate_drive_by``'s
 output; the tests read them by wrapping ``pipeline.simulation.drive_by.simulate`` (the
@@ -31,6 +36,7 @@ import pytest
 from scipy.signal import welch
 
 from pipeline.physics import linear_model
+from pipeline.physics.contact import contact_springs
 from pipeline.physics.topology import DOF, DOF_NAMES
 from pipeline.simulation import drive_by
 from pipeline.simulation.drive_by import DriveBySettings, axle_schedule, simulate_drive_by
@@ -72,7 +78,10 @@ def hand_set(infra, vehicle, e_su_pa, rho_su_kgm3, h_su_m=H_SU_M):
     area = ((vehicle.primary_stiffness_npm + k_su) / (2 * np.pi * f1) ** 2 - (m_sl + vehicle.axle_mass_kg)) / (
         np.pi / 4 * (infra.ballast_height_m * infra.ballast_density_kgm3 + h_su_m * rho_su_kgm3))
     theta = np.sqrt(area)  # Eq 7
-    return {"k_sl_npm": infra.sleeper_stiffness_npm, "k_ba_npm": infra.ballast_stiffness_npm, "k_su_npm": k_su,
+    # the paper's k_i,sl and k_i,ba per rail (infrastructure.spring_basis), a set has two rails
+    rails = {"per_rail": 2.0, "per_set": 1.0}[infra.spring_basis]
+    return {"k_sl_npm": rails * infra.sleeper_stiffness_npm, "k_ba_npm": rails * infra.ballast_stiffness_npm,
+            "k_su_npm": k_su,
             "m_sl_kg": m_sl, "m_ba_kg": np.pi / 4 * theta**2 * infra.ballast_height_m * infra.ballast_density_kgm3,
             "m_su_kg": np.pi / 4 * theta**2 * h_su_m * rho_su_kgm3}
 
@@ -85,12 +94,14 @@ def wheel_load_n(vehicle):
 
 
 def static_displacements(vehicle, infra, s):
-    """Series springs under the static axle load (gravity on every body): the axle and the
-    subgrade displacement [m, up positive] from the unstretched reference."""
+    """Series springs under the static axle load: the axle and the subgrade displacement
+    [m, up positive] from the reference configuration, in which the infrastructure bodies
+    rest under their own weight (the layer springs carry it as a preload) and the Hertz
+    contact holds its static approach (docs/model.md section 2): only the axle load W
+    deflects the layers, whatever the masses."""
     w = wheel_load_n(vehicle)
-    subgrade = -(w + G * (s["m_sl_kg"] + s["m_ba_kg"] + s["m_su_kg"])) / s["k_su_npm"]
-    axle = (-w / infra.contact_stiffness_npm - (w + G * s["m_sl_kg"]) / s["k_sl_npm"]
-            - (w + G * (s["m_sl_kg"] + s["m_ba_kg"])) / s["k_ba_npm"] + subgrade)
+    subgrade = -w / s["k_su_npm"] + 0.0 * s["m_su_kg"]
+    axle = -w / s["k_sl_npm"] - w / s["k_ba_npm"] + subgrade
     return axle, subgrade
 
 
@@ -237,8 +248,8 @@ def test_static_deflection_before_and_after_the_step_is_the_series_spring_closed
         np.testing.assert_allclose(states.axle_displacement_m[grid][rest, i], axle_before, rtol=1e-5)
         np.testing.assert_allclose(states.subgrade_displacement_m[grid][rest, i], sub_before, rtol=1e-5)
         # after: mean over 0.6-1.0 s after the step, when the ringing has decayed to
-        # < 1 % of its start; rtol 0.2 % (measured 0.02-0.04 %; without the gravity of the
-        # new masses the subgrade term is 8 % off, the axle displacement 5 %)
+        # < 1 % of its start; rtol 0.2 % (a self-weight settlement of the heavier masses on
+        # the softer spring, the artefact the preload removes, would be 8 % of the subgrade term)
         settled = (t > t_step + 0.6) & (t < t_step + 1.0)
         assert states.axle_displacement_m[grid][settled, i].mean() == pytest.approx(axle_after, rel=2e-3)
         assert states.subgrade_displacement_m[grid][settled, i].mean() == pytest.approx(sub_after, rel=2e-3)
@@ -325,7 +336,7 @@ def test_sleeper_spacing_modulation_puts_a_line_at_v_over_spacing(vehicle, infra
         "sleeper_mass_kg": s["m_sl_kg"], "ballast_mass_kg": s["m_ba_kg"], "subgrade_mass_kg": s["m_su_kg"],
         "sleeper_stiffness_npm": s["k_sl_npm"], "ballast_stiffness_npm": s["k_ba_npm"],
         "subgrade_stiffness_npm": s["k_su_npm"], "layer_damping_nspm": infrastructure.layer_damping_nspm,
-        "contact_stiffness_npm": infrastructure.contact_stiffness_npm,
+        "contact_stiffness_npm": contact_springs(infrastructure, vehicle)["contact_stiffness_npm"],
         "contact_damping_nspm": infrastructure.contact_damping_nspm})
     force = np.zeros(len(DOF_NAMES))
     for i in range(1, 5):
@@ -339,7 +350,8 @@ def test_sleeper_spacing_modulation_puts_a_line_at_v_over_spacing(vehicle, infra
         section, section0 = (x >= 0.5) & (x < X0_M - 0.5), (x0 >= 0.5) & (x0 < X0_M - 0.5)
         f, psd = welch(acc[section], fs=1000.0, nperseg=512)
         _, psd0 = welch(acc0[section0], fs=1000.0, nperseg=512)
-        band = (f > 5.0) & (f < 200.0)
+        # below 70 Hz: its 2nd harmonic (88.9 Hz) sits on the axle-track mode (85 Hz) and may be higher
+        band = (f > 5.0) & (f < 70.0)
         # the PSD peaks at v / L_sl within one bin (1.95 Hz) ...
         assert abs(f[band][np.argmax(psd[band])] - f_line) <= f[1], axle
         # ... and that line is at least 40 dB above the unmodulated run (measured > 130 dB)
@@ -488,10 +500,8 @@ def test_recorded_positions_follow_the_hand_written_schedule(scheduled_run):
         np.testing.assert_allclose(np.diff(t), STEP_S, atol=1e-9)
 
 
-# --- known solver-timing defects (strict xfail: they pass once fixed) ---------------------
+# --- solver timing: samples on the grid, each the state at its time -----------------------
 
-@pytest.mark.xfail(strict=True, reason="BUG: in a quiet run (z = 0, no modulation) Newton fails at rest and "
-                   "exudyn's adaptive step halving makes the pre-step recorder add off-grid and repeated samples")
 def test_quiet_run_samples_are_on_a_uniform_grid(stepped_run):
     signals, _ = stepped_run
     for axle in range(1, 5):
@@ -499,8 +509,6 @@ def test_quiet_run_samples_are_on_a_uniform_grid(stepped_run):
         np.testing.assert_allclose(np.diff(t), STEP_S, atol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: exudyn calls the pre-step function with the END time of the step "
-                   "about to be solved, so the recorder labels the state at t - h as t (and repeats the last time)")
 def test_recorded_sample_is_the_state_at_its_time(vehicle, infrastructure):
     # undamped standstill model released at rest from its subgrade mode: z(t) = A cos(2 pi f t)
     # about the static level. Over the first quarter period (9 samples at 28.6 Hz) the
@@ -527,3 +535,123 @@ def test_recorded_sample_is_the_state_at_its_time(vehicle, infrastructure):
     np.testing.assert_allclose(result.subgrade_displacement_m[first, 0] - z_static,
                                amplitude * np.cos(2 * np.pi * f * result.t_s[first]), atol=0.05 * abs(amplitude))
     assert np.all(np.diff(result.t_s) > 0), "repeated sample times"  # the end time is recorded twice
+
+
+# --- f. timing: a known step in the irregularity appears at the right sample ---------------
+
+STEP_X_M = 10.0  # on the 0.025 m irregularity grid, on the stiff section before the support step
+STEP_UP_M = 1e-4
+
+
+def stepped_irregularity(x):
+    """0 before STEP_X_M, 0.1 mm from it on (a step up of the rail)."""
+    return np.where(x >= STEP_X_M - 1e-9, STEP_UP_M, 0.0)
+
+
+def test_a_step_in_the_irregularity_appears_at_the_right_sample(vehicle, infrastructure, stepped_track):
+    # the feed interpolates the step linearly between its grid points STEP_X_M - 0.025 m and
+    # STEP_X_M; the first step whose axle position x_i(k h) lies beyond the lower one gets a
+    # contact offset > 0. The sample at that time (the state at t = k h, solved with that
+    # step's offset) is the first that moves; the one before is the quiet track. A sample
+    # labelled one step late, or a feed one step early, alone, puts the onset one sample off
+    # (both together cancel, which is why the free-decay test above checks the labels alone).
+    signals, states = drive(vehicle, infrastructure, stepped_track, z=stepped_irregularity)
+    for axle in range(1, 5):
+        t, x, acc = axle_signal(signals, axle, "acc_ms2")
+        k = np.arange(t.size)
+        first = int(np.argmax(x > STEP_X_M - 0.025))  # the first sample whose position is past the ramp's start
+        # the leading axle is the first to meet the step: nothing moves before; the others
+        # already feel it through their bogie (a few % of their own jump)
+        moving = np.abs(acc) > (1e-3 if axle == 1 else 0.1) * np.abs(acc).max()
+        assert moving[first] and not moving[:first].any(), (axle, first, np.argmax(moving))
+        # and the contact force jumps there too: the rail pushes up
+        _, _, force = axle_signal(signals, axle, "contact_force_n")
+        assert force[first] > force[first - 1] + 1e3 and np.ptp(force[:first]) < 0.1 * np.ptp(force)
+        assert k[first] == round((x[first] - x[0]) / (SPEED_MS * STEP_S))
+
+
+def test_the_anti_alias_filter_keeps_the_timing(vehicle, infrastructure, stepped_track):
+    # solver at 4x the output rate: the axle-box chain (linear-phase filter, group delay
+    # removed) and the plain decimation of the same run show the step at the same sample
+    # (cross-correlation lag 0), on the same 1 kHz grid
+    from pipeline.simulation.sensor import SensorSpec
+
+    outputs = {}
+    for name, sensor in (("ideal", SensorSpec()), ("axlebox", SensorSpec(name="axlebox", antialias=True))):
+        settings = DriveBySettings(speed_ms=SPEED_MS, length_m=LENGTH_M, lead_in_m=LEAD_IN_M, step_s=STEP_S / 4,
+                                   output_rate_hz=1000.0, sleeper_stiffness_modulation=0.0, sensor=sensor)
+        x_irr = irregularity_grid(LENGTH_M)
+        outputs[name] = simulate_drive_by(vehicle, infrastructure, stepped_track, (x_irr, stepped_irregularity(x_irr)),
+                                          settings, np.random.default_rng(0))
+    for axle in range(1, 5):
+        t, _, ideal = axle_signal(outputs["ideal"], axle, "acc_ms2")
+        t_aa, _, filtered = axle_signal(outputs["axlebox"], axle, "acc_ms2")
+        np.testing.assert_array_equal(t, t_aa)
+        np.testing.assert_allclose(np.diff(t), STEP_S, atol=1e-9)
+        lags = np.arange(-5, 6)
+        xcorr = [np.dot(np.roll(filtered, -lag), ideal) for lag in lags]
+        assert lags[int(np.argmax(xcorr))] == 0, axle
+
+
+# --- g. no self-weight artefact ----------------------------------------------------------
+
+def test_track_height_at_constant_stiffness_moves_the_axle_only_by_the_axle_load(vehicle, infrastructure):
+    # E and therefore k_su constant, h_su from 2 to 6 m along the track: the travelling sets'
+    # masses grow ~5x (m_su 1.3 -> 7.9 t). Their self-weight is carried as a spring preload,
+    # so the axles' quasi-static displacement stays the axle-load deflection
+    # -W (1/k_sl + 1/k_ba + 1/k_su), constant here: within 1 um (measured 1e-11 um). Without
+    # the preload the self-weight settlement on k_su drifts from 0.08 to 1.08 mm (measured 1.02 mm).
+    x = np.arange(0.0, LENGTH_M + DX_M / 2, DX_M)
+    s = np.clip((x - 10.0) / 30.0, 0.0, 1.0)
+    h = 2.0 + 4.0 * (0.5 - 0.5 * np.cos(np.pi * s))
+    profile = SupportProfile(x_m=x, e_su_pa=np.full_like(x, 1.9e8), h_su_m=h, rho_su_kgm3=np.full_like(x, 2000.0),
+                             k_ba_factor=np.ones_like(x), k_sl_factor=np.ones_like(x),
+                             scalars={"poisson_ratio": infrastructure.poisson_ratio})
+    track = build_track(profile, infrastructure, vehicle)
+    assert np.ptp(track.columns["k_su_npm"]) == 0.0 and track.columns["m_su_kg"][-1] > 5 * track.columns["m_su_kg"][0]
+    hand = hand_set(infrastructure, vehicle, 1.9e8, 2000.0, h)
+    settled = (hand["m_sl_kg"] + hand["m_ba_kg"] + hand["m_su_kg"]) * G / hand["k_su_npm"]
+    assert settled[0] < 0.1e-3 and settled[-1] > 1.0e-3  # the artefact this test guards against
+    _, states = drive(vehicle, infrastructure, track)
+    axle_expected, sub_expected = static_displacements(vehicle, infrastructure, {**hand, "m_su_kg": hand["m_su_kg"][0]})
+    t = states.t_s
+    for i in range(4):
+        xi = X_START_M[i] + SPEED_MS * t
+        on = (xi >= 0.0) & (xi <= LENGTH_M)
+        np.testing.assert_allclose(states.axle_displacement_m[on, i], axle_expected, atol=1e-6)
+        np.testing.assert_allclose(states.subgrade_displacement_m[on, i], sub_expected, atol=1e-6)
+    # the layer masses do reach the solver here: the heavy sets ring lower (the test above
+    # on mass updates); and the contact force stays the axle load
+    np.testing.assert_allclose(states.contact_force_n, wheel_load_n(vehicle), rtol=1e-4)
+
+
+# --- h. bogie and car-body channels --------------------------------------------------------
+
+@pytest.mark.parametrize("body, coordinate", [("car_body", "car_body_pitch"), ("bogie1", "bogie1_pitch")])
+def test_sprung_channels_follow_their_bodies(vehicle, infrastructure, body, coordinate):
+    # the standstill coach released from a pitch of the car body (or of bogie 1): the car-body
+    # channel over each bogie is z_c'' + x_b pitch_c'' (x_b = +-9.5 m), the bogie-frame channel
+    # over each axle z_b'' + x_a pitch_b'' (x_a = +-1.25 m), the bogie-centre channel z_b''.
+    # A pure pitch shows opposite signs fore and aft, and rings at the pitch mode's frequency.
+    from pipeline.physics import modal  # noqa: F401
+    from pipeline.physics.elements import element_geometry, track_set
+
+    ts = track_set(element_geometry(infrastructure, vehicle, "eq7", h_su_m=3.0)["sets"])
+    result = simulate(CoachTrackModel(vehicle, ts), 4.0, STEP_S, STEP_S, initial_displacement_m={coordinate: 1e-3})
+    car, bogie, centre = (result.car_body_acceleration_ms2, result.bogie_acceleration_ms2,
+                          result.bogie_centre_acceleration_ms2)
+    np.testing.assert_array_equal(car[:, 0], car[:, 1])  # one car-body point per bogie
+    np.testing.assert_array_equal(centre[:, 2], centre[:, 3])
+    np.testing.assert_allclose(0.5 * (bogie[:, 0] + bogie[:, 1]), centre[:, 0], atol=1e-9)  # +-l_w about the centre
+    if body == "car_body":
+        # pitch: the front and rear points move against each other, the bogies follow them
+        assert np.corrcoef(car[:, 0], car[:, 2])[0, 1] < -0.99
+        freqs, _ = linear_model.undamped_modes(linear_model.assemble(vehicle, ts))
+        f_pitch = rising_crossing_frequency(result.t_s, car[:, 0] - car[:, 0].mean())
+        assert f_pitch == pytest.approx(freqs[0, 1], rel=0.03)  # car-body pitch 2.5 Hz (damped)
+    else:
+        # bogie 1 pitches: its frame points over axles 1 and 2 move against each other, the
+        # centre hardly moves; bogie 2 stays nearly still
+        assert np.corrcoef(bogie[:, 0], bogie[:, 1])[0, 1] < -0.99
+        assert np.abs(centre[:, 0]).max() < 0.05 * np.abs(bogie[:, 0]).max()
+        assert np.abs(bogie[:, 2]).max() < 0.05 * np.abs(bogie[:, 0]).max()

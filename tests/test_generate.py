@@ -15,6 +15,7 @@ from hydra import compose, initialize_config_dir
 from pipeline import storage as dataset
 
 from pipeline.generation import app as generate
+from pipeline.physics.contact import contact_springs
 from pipeline.physics.elements import mbs_subgrade_frequency
 from pipeline.physics.modeling import solve_modeling_solution
 from pipeline.config.typed import build
@@ -88,11 +89,55 @@ def test_labels_agree_with_modeling_solution_on_profile_columns(tiny):
         sets = {"sleeper_mass_kg": infra.sleeper_body_mass_kg, "ballast_mass_kg": prof.m_ba_kg.to_numpy(float),
                 "subgrade_mass_kg": prof.m_su_kg.to_numpy(float), "sleeper_stiffness_npm": prof.k_sl_npm.to_numpy(float),
                 "ballast_stiffness_npm": prof.k_ba_npm.to_numpy(float), "subgrade_stiffness_npm": prof.k_su_npm.to_numpy(float),
-                "layer_damping_nspm": infra.layer_damping_nspm, "contact_stiffness_npm": infra.contact_stiffness_npm,
+                "layer_damping_nspm": infra.layer_damping_nspm,
+                "contact_stiffness_npm": contact_springs(infra, vehicle)["contact_stiffness_npm"],
                 "contact_damping_nspm": infra.contact_damping_nspm}
         np.testing.assert_allclose(prof.fsim_hz, mbs_subgrade_frequency(vehicle, sets).frequency_hz, rtol=1e-4)
         signals = dataset.load(tiny, run_ids=[run_id])
         np.testing.assert_allclose(signals.f1_hz, np.interp(signals.x_m, prof.x_m, prof.f1_hz), rtol=1e-5)
+
+
+def test_wheel_lift_off_is_recorded_not_a_failure(tmp_path):
+    # an absurd roughness level (+30 dB) lifts the wheels: the runs complete and say so
+    root = generate.generate(config(tmp_path, "sim.length_m=30", "irregularity.roughness.offset_db=30"),
+                             progress=False)
+    runs = dataset.load_runs(root)
+    assert set(runs.status) == {"ok"}
+    assert (runs.n_liftoff_events > 0).all() and (runs.liftoff_time_s > 0).all()
+    assert (runs.min_contact_force_n == 0.0).all()
+    signals = dataset.load(root)
+    assert signals.contact_force_n.min() == 0.0  # in the air, not tensile
+
+
+def test_a_mode_above_the_excitation_is_flagged_not_rejected(tmp_path):
+    # v / wavelength_min = 22.2 / 0.8 = 28 Hz is below the run's f_sim (15-60 Hz soils): the
+    # subgrade mode is not excited there, so the label is flagged unobservable, the run kept
+    root = generate.generate(config(tmp_path, "sim.length_m=30", "dataset.n_runs=2", "irregularity.wavelength_min_m=0.8",
+                                    "irregularity.dx_m=0.05", "profile.f1_limits_hz=null"), progress=False)
+    runs = dataset.load_runs(root).set_index("run_id")
+    assert set(runs.status) == {"ok"}
+    assert runs.excitation_max_hz.to_numpy() == pytest.approx(80 / 3.6 / 0.8)
+    for run_id, prof in dataset.load_profiles(root).groupby("run_id"):
+        unexcited = prof.fsim_hz >= runs.excitation_max_hz[run_id]
+        assert runs.n_unexcited_points[run_id] == unexcited.sum()
+        assert not prof.label_observable[unexcited].any()
+        assert runs.observable_fraction[run_id] == pytest.approx(prof.label_observable.mean())
+    assert (runs.n_unexcited_points > 0).any()
+
+
+def test_label_observable_flags_f1_the_mbs_cannot_show(tiny):
+    # per profile point: observable where the MBS subgrade mode is f1 within 1.25x and excited;
+    # per sample: observable only where both neighbouring profile points are
+    runs = dataset.load_runs(tiny).set_index("run_id")
+    for run_id, prof in dataset.load_profiles(tiny).groupby("run_id"):
+        ratio = prof.f1_hz / prof.fsim_hz
+        expected = (ratio <= 1.25) & (ratio >= 1 / 1.25) & (prof.fsim_hz < runs.excitation_max_hz[run_id]) \
+            & ~prof.mode_flag.isin(["unidentified", "no_geometry"])
+        np.testing.assert_array_equal(prof.label_observable.to_numpy(), expected.to_numpy())
+        signals = dataset.load(tiny, run_ids=[run_id])
+        assert signals.label_observable.dtype == bool
+        both = np.interp(signals.x_m, prof.x_m, prof.label_observable.astype(float)) > 1 - 1e-9
+        np.testing.assert_array_equal(signals.label_observable.to_numpy(), both)
 
 
 def test_same_seed_same_data_whatever_n_jobs(tiny, tmp_path):
@@ -132,19 +177,23 @@ def test_resume_skips_complete_runs(tmp_path):
         generate.generate(config(tmp_path, "sim.length_m=30", "dataset.n_runs=3"), progress=False)
 
 
+#: a soil too shallow for Eq 7 (rho h^2 = 1800 kg/m < ~3800 kg/m): no element geometry in any run
+INFEASIBLE = ("profile.soil.h_su_m=1.0", "profile.f1_band_hz=null", "profile.f1_limits_hz=null")
+
+
 def test_failed_run_is_recorded_and_others_go_on(tmp_path):
-    # an absurd roughness level lifts the wheels: tensile contact in every run
-    cfg = config(tmp_path, "sim.length_m=30", "irregularity.roughness.offset_db=30")
+    # infeasible geometry is a real reason to fail, named in the record
+    cfg = config(tmp_path, "sim.length_m=30", *INFEASIBLE)
     with pytest.raises(generate.RunsFailed, match="2 of 2 runs failed"):
         generate.generate(cfg, progress=False)
     records = sorted((tmp_path / "tiny" / "meta" / "runs").glob("*.json"))
     written = [p.stat().st_mtime_ns for p in records]
-    root = generate.generate(config(tmp_path, "sim.length_m=30", "irregularity.roughness.offset_db=30",
-                                    "dataset.allow_failures=true"), progress=False)
+    root = generate.generate(config(tmp_path, "sim.length_m=30", *INFEASIBLE, "dataset.allow_failures=true"),
+                             progress=False)
     assert [p.stat().st_mtime_ns for p in records] == written  # a physics failure is kept, not retried
     runs = dataset.load_runs(root)
     assert set(runs.status) == {"failed"}
-    assert runs.error.str.contains("tensile wheel/rail contact").all()
+    assert runs.error.str.contains("ValueError: infeasible track geometry").all()
     assert runs.speed_ms.notna().all()  # what was drawn before the failure is kept
     assert dataset.completed_run_ids(root) == set()
     assert dataset.read_info(root)["counts"]["n_failed"] == 2

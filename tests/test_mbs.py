@@ -117,9 +117,13 @@ def test_calibrated_diameter_puts_mode_on_f1(vehicle, infrastructure, method):
 
 
 def test_calibration_reports_unreachable_target(vehicle, infrastructure):
-    # at 2 m the nominal soil's f1 (44.9 Hz) lies above anything this topology reaches
-    g = element_geometry(infrastructure, vehicle, "mbs", h_su_m=2.0)
+    # at 2 m the nominal soil's f1 (44.9 Hz) lies above anything this topology reaches when
+    # the paper's k_sl, k_ba are read per set (per rail, the set is twice as stiff and 44.9 Hz
+    # is reachable: theta 0.50 m)
+    soft = infrastructure.with_(spring_basis="per_set")
+    g = element_geometry(soft, vehicle, "mbs", h_su_m=2.0)
     assert np.isnan(g["theta_m"])
     assert mbs_subgrade_frequency(vehicle, g["sets"]).flag[0] == "no_geometry"
-    sets = layer_sets(infrastructure, 1e-3, 2.0, 2000.0, g["k_su_npm"])
+    sets = layer_sets(soft, vehicle, 1e-3, 2.0, 2000.0, g["k_su_npm"])
     assert mbs_subgrade_frequency(vehicle, sets).frequency_hz[0] < g["f1_hz"]
+    assert np.isfinite(element_geometry(infrastructure, vehicle, "mbs", h_su_m=2.0)["theta_m"])

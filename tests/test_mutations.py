@@ -20,6 +20,17 @@ IGNORE = shutil.ignore_patterns(".venv", ".git", "data", "logs", "mutants", "__p
 
 #: (name, file, original text, mutated text, tests that must catch it)
 MUTATIONS = [
+    ("track feed serving the four axles in reverse order", "pipeline/simulation/drive_by.py",
+     "return self.x0_m[None, :] + self.speed_ms", "return self.x0_m[None, ::-1] + self.speed_ms",
+     ["tests/test_drive_by_physics.py"]),
+    ("mass-matrix updates switched off", "pipeline/simulation/drive_by.py",
+     "update=feed, update_masses=True, sink=sink)", "update=feed, update_masses=False, sink=sink)",
+     ["tests/test_drive_by_physics.py"]),
+    ("sleeper-spacing modulation switched off", "pipeline/simulation/drive_by.py",
+     "model.modulate_sleeper_stiffness(settings.sleeper_stiffness_modulation,", "model.modulate_sleeper_stiffness(0.0,",
+     ["tests/test_drive_by_physics.py"]),
+    ("feed tolerance raised from 5e-3 to 0.2", "pipeline/simulation/drive_by.py",
+     "update_tolerance: float = 5e-3,", "update_tolerance: float = 0.2,", ["tests/test_drive_by_physics.py"]),
     ("pool=dask/ray silently running on loky", "pipeline/generation/pool.py",
      "joblib.parallel_config(backend=pool.backend)", 'joblib.parallel_config(backend="loky")',
      ["tests/test_generate.py::test_cluster_backends_give_identical_data"]),

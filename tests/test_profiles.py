@@ -340,8 +340,7 @@ def test_nuisance_factors_one_away_from_defects():
         "fouled_ballast": {"count": 1, "length_m": 12.0, "k_ba_factor": {"min": 1.2, "max": 2.0},
                            "taper_m": 1.0},
         "hanging_sleepers": {"count": 1, "n_sleepers": {"min": 1, "max": 3},
-                             "k_sl_factor": {"min": 0.2, "max": 0.5}, "sleeper_spacing_m": 0.6,
-                             "taper_m": 0.2},
+                             "k_sl_factor": {"min": 0.2, "max": 0.5}, "sleeper_spacing_m": 0.6},
     }
     for seed in range(10):
         p = draw_profile(base_cfg(nuisance=nuisance), 200.0, dx, rng(seed))
@@ -350,14 +349,58 @@ def test_nuisance_factors_one_away_from_defects():
         assert len(runs) == 1 and (runs[0][1] - runs[0][0]) * dx <= 12.0 + dx
         assert p.k_ba_factor.max() == pytest.approx(s["fouled_k_ba_factor_mean"])
         assert np.all(p.k_ba_factor >= 1.0)
-        runs = _runs(p.k_sl_factor != 1.0)
-        width = s["n_hanging_sleepers"] * 0.6 + 2 * 0.2
+        runs = _runs(p.k_sl_factor != 1.0)  # no load spreading here: the group's own extent
+        width = s["n_hanging_sleepers"] * 0.6
         assert len(runs) == 1 and (runs[0][1] - runs[0][0]) * dx <= width + dx
         assert p.k_sl_factor.min() == pytest.approx(s["hanging_k_sl_factor_min"])
         assert 0.2 <= p.k_sl_factor.min() <= 0.5 and np.all(p.k_sl_factor <= 1.0)
         # the nuisance does not change the soil draws (independent streams)
         q = draw_profile(base_cfg(), 200.0, dx, rng(seed))
         np.testing.assert_array_equal(p.e_su_pa, q.e_su_pa)
+
+
+def test_defects_are_spread_over_the_rails_load_spreading_length():
+    # with the rail's characteristic length L (beam on elastic foundation), a hanging-sleeper
+    # group reaches its configured factor only at its centre and ramps over several
+    # sleepers: the wheel sees the loss fall gradually; fouled-ballast edges are spread too
+    from pipeline.physics.rail import spreading_kernel
+
+    dx, length_l = 0.05, 0.643  # L of the nominal track (per_rail): (4 E I / k)^(1/4)
+    nuisance = {"fouled_ballast": {"count": 1, "length_m": 12.0, "k_ba_factor": 1.5, "taper_m": 1.0},
+                "hanging_sleepers": {"count": 1, "n_sleepers": 1, "k_sl_factor": 0.7, "sleeper_spacing_m": 0.5}}
+    for seed in range(5):
+        spec = build(ProfileSpec, base_cfg(nuisance=nuisance), "profile")
+        sharp = sample_profile(spec, 200.0, dx, rng(seed), 0.3)
+        p = sample_profile(spec, 200.0, dx, rng(seed), 0.3, spreading_length_m=length_l)
+        np.testing.assert_array_equal(p.e_su_pa, sharp.e_su_pa)  # the soil is untouched
+        # the lowest support the wheel sees is the configured one, 30 % less, at the group's centre
+        assert p.k_sl_factor.min() == pytest.approx(0.7, abs=2e-3)  # the centre falls between grid points
+        centre = p.x_m[np.argmin(p.k_sl_factor)]
+        assert abs(centre - sharp.x_m[np.argmin(sharp.k_sl_factor)]) <= 0.25
+        # the loss extends over several sleepers: more than half of it 0.45 m from the centre
+        # (the sharp group ends at 0.25 m), 5 % of it still 1 m away; exactly none beyond 6 L
+        loss = 1.0 - p.k_sl_factor
+        assert np.interp(centre + 0.45, p.x_m, loss) > 0.5 * 0.3
+        assert np.interp(centre + 1.0, p.x_m, loss) > 0.05 * 0.3
+        assert np.all(loss[np.abs(p.x_m - centre) > 0.25 + 6 * length_l + dx] == 0.0)
+        # gradual: the steepest change is a fraction of the sharp group's step per sleeper
+        assert np.max(np.abs(np.diff(p.k_sl_factor))) / dx < 0.3 / 0.5
+        # the shape is the group convolved with the kernel, scaled to its centre
+        u = np.arange(-4.0, 4.0, 0.001)
+        group = np.abs(u) <= 0.25
+        expected = np.convolve(group, spreading_kernel(u, length_l), "same") * 0.001
+        above = np.flatnonzero(loss > 0.15)  # the exact centre: midway between the half-loss crossings
+        i, j = above[0], above[-1]
+        left = np.interp(0.15, loss[[i - 1, i]], p.x_m[[i - 1, i]])
+        right = np.interp(0.15, loss[[j + 1, j]], p.x_m[[j + 1, j]])
+        centre = 0.5 * (left + right)
+        near = np.abs(p.x_m - centre) < 3.0
+        np.testing.assert_allclose(loss[near] / 0.3, np.interp(p.x_m[near] - centre, u, expected / expected.max()),
+                                   atol=0.02)
+        # fouled ballast: still 1.5 inside the zone, the tapered edges spread a little wider
+        assert p.k_ba_factor.max() == pytest.approx(1.5, rel=1e-4)
+        assert _runs(p.k_ba_factor > 1.0 + 1e-12)[0][1] - _runs(p.k_ba_factor > 1.0 + 1e-12)[0][0] > \
+            _runs(sharp.k_ba_factor > 1.0)[0][1] - _runs(sharp.k_ba_factor > 1.0)[0][0]
 
 
 def test_nuisance_zero_count():

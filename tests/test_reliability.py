@@ -107,10 +107,11 @@ def test_unsafe_dataset_names_are_refused(tmp_path, name):
 def test_overwrite_keeps_the_old_dataset_until_the_new_one_is_complete(tmp_path, reference):
     folder = generate.generate(config(tmp_path, "pool=sequential"), progress=False)
     before = dataset_fingerprint(folder)
-    # a new config that fails in every run: the old dataset must survive untouched
+    # a new config that fails in every run (a soil too shallow for Eq 7: no element geometry):
+    # the old dataset must survive untouched
     with pytest.raises(generate.RunsFailed):
-        generate.generate(config(tmp_path, "pool=sequential", "dataset.overwrite=true",
-                                 "irregularity.roughness.offset_db=30"), progress=False)
+        generate.generate(config(tmp_path, "pool=sequential", "dataset.overwrite=true", "profile.soil.h_su_m=1.0",
+                                 "profile.f1_band_hz=null", "profile.f1_limits_hz=null"), progress=False)
     assert dataset_fingerprint(folder) == before == reference
     # a bad cluster address fails before anything is touched
     env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="1s")
@@ -226,8 +227,8 @@ def test_disk_full_is_transient_and_retried(tmp_path, reference, monkeypatch):
 
 def test_a_real_full_disk_on_a_small_tmpfs(tmp_path, reference, monkeypatch):
     mount = tmp_path / "disk"
-    mount.mkdir()
-    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
+    mount.mkdir()  # 512 kB: the four runs (~0.25 MB each, compressed) do not fit
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(mount)],
                                            capture_output=True).returncode != 0:
         pytest.skip("needs root and tmpfs (the injected ENOSPC test covers the logic)")
     try:

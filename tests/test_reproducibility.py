@@ -3,6 +3,18 @@
 The literal fingerprints below were taken on commit 3aa936a (before the sub-package
 refactor) with ``python -m pipeline.generate dataset=tiny``. A change that is meant to
 change the data (new physics, new columns) updates them in the same commit and says why.
+
+Updated for "Signals a monitoring model can trust" (the data change on purpose): the
+wheel/rail contact is Hertzian (C_H from the wheel and rail radii, lift-off simulated; the
+modal ground truth f_sim uses its tangent at the static load, 2.45e9 instead of 1e9 N/m),
+the paper's k_i,sl and k_i,ba are read per rail (a set holds twice them), the
+infrastructure's self-weight is a spring preload (no settlement: the reference
+configuration and the displacements change), samples are the state at their time (the
+one-step label lag and feed lead are gone), defects are spread over the rail's
+load-spreading length, and new columns: bogie and car-body accelerations,
+``label_observable``, lift-off and excitation summaries in ``runs.parquet``. The previous
+fingerprint was {"runs": "cbb28e73703cf191", "signals": "2958c51a3360d0e6",
+"profiles": "8182bf8d89c9c92d"}.
 """
 
 from pathlib import Path
@@ -15,7 +27,7 @@ from fingerprint import dataset_fingerprint
 from pipeline.config.paths import CONF_DIR
 from pipeline.generation.app import generate
 
-TINY_FINGERPRINT = {"runs": "cbb28e73703cf191", "signals": "2958c51a3360d0e6", "profiles": "8182bf8d89c9c92d"}
+TINY_FINGERPRINT = {"runs": "7fe5c1e83782c0f7", "signals": "f063689c10628cb3", "profiles": "b724f9c50b796551"}
 
 
 def test_tiny_dataset_matches_the_reference_fingerprint(tmp_path: Path):

@@ -1,5 +1,8 @@
 # @package _global_
 # 300 runs of 1.5 km at 60-120 km/h with payload; see README for size and time
+defaults:
+  - override /sensor: axlebox   # the realistic accelerometer chain for training data
+
 dataset:
   name: default
   n_runs: 300

@@ -1,6 +1,9 @@
 # @package _global_
 # Enough for the baseline regressor to learn (make train): 128 runs of 500 m, 60-110 km/h,
 # passenger load 0-8 t; about two minutes on 2 cores, ~350 MB
+defaults:
+  - override /sensor: axlebox   # the realistic accelerometer chain for training data
+
 dataset:
   name: train_small
   n_runs: 128

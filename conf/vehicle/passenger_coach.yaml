@@ -11,3 +11,4 @@ secondary_stiffness_npm: 6.43e6       # per bogie, k_v,s2
 secondary_damping_nspm: 25000.0       # per bogie, C_v,s2
 bogie_centre_distance_m: 19.0         # 2 l_c
 wheelbase_m: 2.5                      # 2 l_w
+wheel_radius_m: 0.46                  # new UIC passenger-coach wheel, 920 mm diameter (Hertz contact)

@@ -9,7 +9,12 @@ Measures, with medians over ``repeats`` (the machine is noisy):
 - peak resident memory of a worker (``ru_maxrss``) for each of ``memory_lengths_m``, to show
   that it does not grow with the track length beyond the output it writes;
 - the wall time of the same small dataset with ``pool.n_jobs=1`` and ``2``, and
-  ``parallel_efficiency = t1 / (2 t2)``.
+  ``parallel_efficiency = t1 / (2 t2)``;
+- on that dataset, the storage: ``bytes_per_signal_row`` (and per profile row), the time to
+  read all its signals with :func:`pipeline.storage.load` (``read_signals_s``, rows per
+  second) and with plain pyarrow, and the same figures for the files re-encoded as schema
+  1.0 wrote them (pyarrow's default encodings + zstd, one row group per simulator chunk, no
+  ``run_id`` column) as the baseline.
 
 Writes ``data/bench/bench.json`` and prints a summary.
 """
@@ -23,16 +28,22 @@ import multiprocessing
 import os
 import platform
 import resource
+import shutil
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline import __version__
+from pipeline import __version__, storage
 from pipeline.config.paths import CONF_DIR
 from pipeline.generation.app import generate, load_config
 from pipeline.generation.run import simulate_run
@@ -71,12 +82,59 @@ def drive_by(config: GenerateConfig, seed: int) -> dict:
         return pool.apply(_drive_by_in_worker, (config, seed))
 
 
-def dataset_wall_s(overrides: list[str], n_jobs: int) -> float:
+def dataset_wall_s(overrides: list[str], n_jobs: int, inspect: Callable[[Path], None] | None = None) -> float:
+    """Wall time of generating the dataset; ``inspect(folder)`` looks at it before it is deleted."""
     with tempfile.TemporaryDirectory() as tmp:
         cfg = generator_config([*overrides, f"dataset.root={tmp}", f"pool.n_jobs={n_jobs}"])
         start = time.perf_counter()
-        generate(cfg, progress=False)
-        return time.perf_counter() - start
+        folder = generate(cfg, progress=False)
+        wall = time.perf_counter() - start
+        if inspect is not None:
+            inspect(folder)
+        return wall
+
+
+def _read_times(root: Path, repeats: int) -> dict:
+    files = sorted(str(p) for p in (root / "signals").glob("run_id=*/part-0.parquet"))
+    load_s, raw_s = [], []
+    for _ in range(max(repeats, 3)):
+        start = time.perf_counter()
+        n_rows = len(storage.load(root))
+        load_s.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        pq.read_table(files, partitioning=None)
+        raw_s.append(time.perf_counter() - start)
+    load, raw = statistics.median(load_s), statistics.median(raw_s)
+    return {"bytes_per_signal_row": storage.bytes_per_row(root, "signals"),
+            "bytes_per_profile_row": storage.bytes_per_row(root, "profiles"),
+            "n_signal_rows": n_rows, "read_signals_s": load, "read_rows_per_s": n_rows / load,
+            "read_signals_pyarrow_s": raw}
+
+
+def _baseline_copy(root: Path, dest: Path) -> Path:
+    """The dataset with its part files re-encoded as schema 1.0 wrote them (see the docstring)."""
+    shutil.copytree(root, dest, ignore=shutil.ignore_patterns("*.parquet"))
+    shutil.copy2(root / "runs.parquet", dest / "runs.parquet")
+    for kind in ("signals", "profiles"):
+        for part in (root / kind).glob("run_id=*/part-0.parquet"):
+            table = pq.read_table(part).drop_columns(["run_id"])
+            table = pa.Table.from_arrays(table.columns, names=table.column_names)  # no schema or field metadata
+            # the simulator's chunks (axle-major inside a chunk) start where the axle number drops
+            cuts = [0, *(np.flatnonzero(np.diff(table["axle"].to_numpy()) < 0) + 1), table.num_rows] \
+                if kind == "signals" else [0, table.num_rows]
+            with pq.ParquetWriter(dest / kind / part.parent.name / part.name, table.schema,
+                                  compression="zstd") as writer:
+                for a, b in zip(cuts[:-1], cuts[1:]):
+                    writer.write_table(table.slice(a, b - a))
+    return dest
+
+
+def storage_figures(root: Path, repeats: int) -> dict:
+    """Bytes per row and read times of the dataset ``root``, and of its schema-1.0 encoding."""
+    out = _read_times(root, repeats)
+    with tempfile.TemporaryDirectory() as tmp:
+        out["baseline_schema_1_0"] = _read_times(_baseline_copy(root, Path(tmp) / root.name), repeats)
+    return out
 
 
 def run_benchmark(cfg: DictConfig) -> dict:
@@ -95,9 +153,19 @@ def run_benchmark(cfg: DictConfig) -> dict:
         memory[str(length)] = drive_by(probe, cfg.seed)["peak_rss_mb"]
         log.info("peak memory at %g m: %.0f MB", length, memory[str(length)])
     pool_walls = {}
+    figures: dict = {}
+
+    def inspect(folder: Path) -> None:
+        if not figures:
+            figures.update(storage_figures(folder, cfg.repeats))
+
     for n_jobs in (1, 2):
-        pool_walls[n_jobs] = statistics.median(dataset_wall_s(list(cfg.dataset_overrides), n_jobs) for _ in range(cfg.repeats))
+        pool_walls[n_jobs] = statistics.median(dataset_wall_s(list(cfg.dataset_overrides), n_jobs, inspect)
+                                               for _ in range(cfg.repeats))
         log.info("dataset with n_jobs=%d: %.2f s", n_jobs, pool_walls[n_jobs])
+    log.info("storage: %.1f bytes per signal row (schema 1.0: %.1f), all signals read in %.3f s (1.0: %.3f s)",
+             figures["bytes_per_signal_row"], figures["baseline_schema_1_0"]["bytes_per_signal_row"],
+             figures["read_signals_s"], figures["baseline_schema_1_0"]["read_signals_s"])
     return {
         "benchmark": {"length_m": cfg.length_m, "speed_kmh": cfg.speed_kmh, "step_s": runs[0]["step_s"],
                       "output_rate_hz": config.sim.output_rate_hz, "repeats": cfg.repeats},
@@ -110,6 +178,9 @@ def run_benchmark(cfg: DictConfig) -> dict:
         "dataset": {"overrides": list(cfg.dataset_overrides), "wall_s_n_jobs_1": pool_walls[1],
                     "wall_s_n_jobs_2": pool_walls[2]},
         "parallel_efficiency": pool_walls[1] / (2.0 * pool_walls[2]),
+        "bytes_per_signal_row": figures["bytes_per_signal_row"],
+        "read_signals_s": figures["read_signals_s"],
+        "storage": figures,
         "machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()},
         "versions": {"pipeline": __version__, "exudyn": exudyn_version()},
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -147,6 +218,11 @@ def main(argv=None) -> None:
     print("peak memory by track length: " + ", ".join(f"{k} m: {v:.0f} MB" for k, v in result["peak_rss_mb_by_length_m"].items()))
     print(f"dataset n_jobs=1 {result['dataset']['wall_s_n_jobs_1']:.1f} s, n_jobs=2 "
           f"{result['dataset']['wall_s_n_jobs_2']:.1f} s: parallel efficiency {result['parallel_efficiency']:.2f}")
+    st, base = result["storage"], result["storage"]["baseline_schema_1_0"]
+    print(f"storage: {st['bytes_per_signal_row']:.1f} bytes per signal row, {st['bytes_per_profile_row']:.1f} per "
+          f"profile row; {st['n_signal_rows']} signal rows read in {st['read_signals_s']:.3f} s "
+          f"({st['read_rows_per_s'] / 1e6:.1f} M rows/s); schema 1.0 encoding: {base['bytes_per_signal_row']:.1f} "
+          f"bytes per row, read in {base['read_signals_s']:.3f} s")
     print(f"wrote {out}")
 
 

@@ -12,7 +12,7 @@ from hydra.core.config_store import ConfigStore
 from pipeline.config.checks import ConfigError, text, validate
 from pipeline.generation.schema import PathsConfig
 from pipeline.physics.elements import DIAMETER_METHODS
-from pipeline.physics.parameters import Infrastructure, Vehicle
+from pipeline.physics.parameters import SPRING_BASES, Infrastructure, Vehicle
 
 __all__ = ["SensitivityConfig", "ValidateConfig", "with_value", "register"]
 
@@ -45,6 +45,9 @@ class ValidateConfig:
     output_dir: str = text("data/validation", doc="output folder (replaced when complete)")
     heights_m: List[float] = field(default_factory=list, metadata={"doc": "subgrade heights [m]"})
     methods: List[str] = field(default_factory=lambda: ["eq7"], metadata={"doc": "diameter methods compared"})
+    spring_bases: List[str] = field(default_factory=lambda: list(SPRING_BASES),
+                                    metadata={"doc": "readings of k_i,sl and k_i,ba whose paper findings are checked "
+                                                     "(eq7); the methods are compared for infrastructure.spring_basis"})
     sensitivity: Dict[str, SensitivityConfig] = field(default_factory=dict)
     paths: PathsConfig = field(default_factory=PathsConfig)
 
@@ -54,6 +57,9 @@ class ValidateConfig:
         for i, method in enumerate(self.methods):
             if method not in DIAMETER_METHODS:
                 yield f"methods[{i}]", method, f"one of {list(DIAMETER_METHODS)}"
+        for i, basis in enumerate(self.spring_bases):
+            if basis not in SPRING_BASES:
+                yield f"spring_bases[{i}]", basis, f"one of {list(SPRING_BASES)}"
         for parameter, spec in self.sensitivity.items():
             for value in spec.values:
                 try:

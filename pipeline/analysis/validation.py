@@ -7,8 +7,14 @@ f1/f_sim vs height, one curve per value, like the paper's Figures 2-6),
 ``calibration.png`` (error of each diameter method) and ``report.md``, which states with
 the model's numbers which of the paper's findings hold.
 
-f_sim is always exudyn's: each row builds a fresh standstill ``CoachTrackModel``, runs
-exudyn's eigen-solver and picks the subgrade mode by modal assurance.
+f_sim is always exudyn's: each row builds a fresh standstill ``CoachTrackModel``, solves its
+static equilibrium (the Hertz contacts at their static load), runs exudyn's eigen-solver
+there and picks the subgrade mode by modal assurance.
+
+The paper does not say whether its k_i,sl = 300 and k_i,ba = 450 kN/mm are per set or per
+rail (``infrastructure.spring_basis``): the table holds every method for the configured
+reading and the paper's method (eq7) for every reading in ``spring_bases``
+(column ``spring_basis``), and the report checks the paper's findings for each.
 """
 
 from __future__ import annotations
@@ -34,7 +40,11 @@ log = logging.getLogger(__name__)
 
 COLUMNS = ["parameter", "value", "h_su_m", "theta_m", "m_su_kg", "m_ba_kg", "k_su_npm",
            "f1_hz", "fsim_hz", "ratio", "flag"]
+EXTRA_COLUMNS = ["diameter_method", "spring_basis", "mac", "sprung_energy_share"]
 NOMINAL_HEIGHT_M = 3.0
+#: finding 4 holds when the car-body mass moves f1/f_sim by less than this: the only path is
+#: the Hertz contact, whose linearised stiffness grows with the axle load as W^(1/3)
+CAR_BODY_SPREAD_MAX = 5e-3
 
 
 def exudyn_subgrade_mode(vehicle: Vehicle, sets: dict) -> modal.SubgradeMode:
@@ -46,14 +56,18 @@ def exudyn_subgrade_mode(vehicle: Vehicle, sets: dict) -> modal.SubgradeMode:
 
 
 def sensitivity_table(cfg: DictConfig, progress: bool = True) -> pd.DataFrame:
-    """Every Table 4 value x height x diameter method: MS geometry, exudyn f_sim, ratio."""
+    """Every Table 4 value x height x diameter method (for ``infrastructure.spring_basis``) and
+    x spring basis (eq7, ``spring_bases``): MS geometry, exudyn f_sim, ratio."""
     config = build(ValidateConfig, cfg)
     vehicle0, infra0 = config.vehicle, config.infrastructure
     heights = np.asarray(cfg.heights_m, dtype=float)
-    cases = [(p, s["key"], float(v), m) for p, s in cfg.sensitivity.items() for v in s["values"] for m in cfg.methods]
+    main = infra0.spring_basis
+    readings = [(m, main) for m in cfg.methods] + [("eq7", b) for b in config.spring_bases if b != main]
+    cases = [(p, s["key"], float(v), m, b) for p, s in cfg.sensitivity.items() for v in s["values"]
+             for m, b in readings]
     rows = []
-    for parameter, key, value, method in tqdm(cases, desc="sensitivity", disable=not progress):
-        vehicle, infra = with_value(vehicle0, infra0, key, value)
+    for parameter, key, value, method, basis in tqdm(cases, desc="sensitivity", disable=not progress):
+        vehicle, infra = with_value(vehicle0, infra0.with_(spring_basis=basis), key, value)
         g = element_geometry(infra, vehicle, method, h_su_m=heights)
         for i, h in enumerate(heights):
             sets = {k: np.asarray(v)[i] for k, v in g["sets"].items()}
@@ -67,17 +81,23 @@ def sensitivity_table(cfg: DictConfig, progress: bool = True) -> pd.DataFrame:
                 "parameter": parameter, "value": value, "h_su_m": h, "theta_m": g["theta_m"][i],
                 "m_su_kg": sets["subgrade_mass_kg"], "m_ba_kg": sets["ballast_mass_kg"],
                 "k_su_npm": float(np.asarray(g["k_su_npm"])), "f1_hz": f1, "fsim_hz": fsim,
-                "ratio": f1 / fsim, "flag": flag, "diameter_method": method, "mac": mac,
+                "ratio": f1 / fsim, "flag": flag, "diameter_method": method, "spring_basis": basis, "mac": mac,
                 "sprung_energy_share": share,
             })
     table = pd.DataFrame(rows)
-    return table[COLUMNS + ["diameter_method", "mac", "sprung_energy_share"]]
+    return table[COLUMNS + EXTRA_COLUMNS]
+
+
+def main_reading(table: pd.DataFrame, cfg: DictConfig) -> pd.DataFrame:
+    """The rows of the configured spring basis (``infrastructure.spring_basis``)."""
+    return table[table.spring_basis == cfg.infrastructure.spring_basis]
 
 
 # --- figures ------------------------------------------------------------------------
 
 def write_figures(table: pd.DataFrame, out: Path) -> list[Path]:
-    """theta vs height and f1/f_sim vs height per parameter (eq7), and the method errors."""
+    """theta vs height and f1/f_sim vs height per parameter (eq7), and the method errors, of
+    one reading of the layer springs (``main_reading``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -127,25 +147,21 @@ def _verdict(holds: bool) -> str:
     return "**holds**" if holds else "**does not hold**"
 
 
-def write_report(table: pd.DataFrame, cfg: DictConfig, out: Path) -> Path:
-    """report.md: each paper finding with the numbers this model gives."""
-    paper = table[table.diameter_method == "eq7"]
+def _nominal(paper: pd.DataFrame, cfg: DictConfig):
+    """The nominal row (k_i,su nominal at the nominal height) of one reading's eq7 rows."""
+    k_su = float(OmegaConf.select(cfg, cfg.sensitivity.k_su_npm["key"]))
+    return paper[(paper.parameter == "k_su_npm") & np.isclose(paper.value, k_su)
+                 & np.isclose(paper.h_su_m, NOMINAL_HEIGHT_M)].iloc[0]
+
+
+def _findings(paper: pd.DataFrame, cfg: DictConfig) -> tuple[list[str], pd.DataFrame]:
+    """The paper's findings 1-6 checked on one reading's eq7 rows; also the clean 2 m rows."""
     clean = paper[paper.flag == ""]
-    config = build(ValidateConfig, cfg)
-    nominal_vehicle, nominal_infra = config.vehicle, config.infrastructure
-    nominal_values = {p: float(OmegaConf.select(cfg, s["key"])) for p, s in cfg.sensitivity.items()}
-    nominal = paper[(paper.parameter == "k_su_npm") & np.isclose(paper.value, nominal_values["k_su_npm"])
-                    & np.isclose(paper.h_su_m, NOMINAL_HEIGHT_M)].iloc[0]
+    nominal = _nominal(paper, cfg)
     nominal_error = abs(nominal.ratio - 1) * 100
-    lines = ["# Sensitivity analysis of the modeling solution (paper section 3)", "",
-             f"Coach: {nominal_vehicle.car_body_mass_kg:g} kg car body, k_v,s1 {nominal_vehicle.primary_stiffness_npm:g} N/m; "
-             f"track: k_i,su {nominal_infra.subgrade_stiffness_npm:g} N/m, rho_su {nominal_infra.subgrade_density_kgm3:g} kg/m3. "
-             f"f_sim from exudyn's eigen-solver, subgrade mode by mass-weighted modal assurance. "
-             f"{len(paper)} configurations per diameter method.", "",
-             "## Findings of the paper, checked", ""]
-    lines.append(f"1. *Error under 5 % at the nominal configuration*: f1 = {nominal.f1_hz:.2f} Hz, "
-                 f"f_sim = {nominal.fsim_hz:.2f} Hz, theta = {nominal.theta_m:.4f} m, error {nominal_error:.2f} % - "
-                 f"{_verdict(nominal_error < 5)}.")
+    lines = [f"1. *Error under 5 % at the nominal configuration*: f1 = {nominal.f1_hz:.2f} Hz, "
+             f"f_sim = {nominal.fsim_hz:.2f} Hz, theta = {nominal.theta_m:.4f} m, error {nominal_error:.2f} % - "
+             f"{_verdict(nominal_error < 5)}."]
     at2 = clean[np.isclose(clean.h_su_m, 2.0)]
     lines.append(f"2. *f1/f_sim above 1 at 2 m*: ratio {at2.ratio.min():.3f} to {at2.ratio.max():.3f} over all "
                  f"Table 4 values (paper: about 1.1) - {_verdict(bool((at2.ratio > 1).all()))}.")
@@ -160,9 +176,12 @@ def write_report(table: pd.DataFrame, cfg: DictConfig, out: Path) -> Path:
     car = paper[paper.parameter == "m_car_body_kg"].groupby("h_su_m").ratio.agg(lambda r: r.max() - r.min())
     lines.append(f"4. *Car body mass has no influence*: the spread of f1/f_sim over "
                  f"{', '.join(f'{v:g}' for v in cfg.sensitivity.m_car_body_kg['values'])} kg is at most "
-                 f"{car.max():.2e} at any height - {_verdict(bool(car.max() < 1e-3))}.")
+                 f"{car.max():.2e} at any height (criterion: below {CAR_BODY_SPREAD_MAX:g}) - "
+                 f"{_verdict(bool(car.max() < CAR_BODY_SPREAD_MAX))}.")
     theta_spread = paper[paper.parameter == "m_car_body_kg"].groupby("h_su_m").theta_m.agg(lambda t: t.max() - t.min())
-    lines.append(f"   Theta does not depend on it either (spread {theta_spread.max():.1e} m): Eq 7 has no car body term.")
+    lines.append(f"   Theta does not depend on it either (spread {theta_spread.max():.1e} m): Eq 7 has no car body "
+                 "term. (The car body's weight moves the Hertz contact's static load, and with it the linearised "
+                 "contact stiffness, by a few per cent; that hardly moves the subgrade mode.)")
     res = paper[paper.flag == "local_resonance"]
     listing = "; ".join(f"{r.parameter} = {r.value:g} at {r.h_su_m:g} m (sprung-vehicle energy share "
                         f"{r.sprung_energy_share:.2f}, f_sim {r.fsim_hz:.1f} Hz, ratio {r.ratio:.3f})"
@@ -179,6 +198,39 @@ def write_report(table: pd.DataFrame, cfg: DictConfig, out: Path) -> Path:
     lines.append(f"6. *Light subgrade at small heights*: the smallest subgrade mass is {light.m_su_kg:.1f} kg "
                  f"(rho_su {light.value:g} kg/m3, h_su {light.h_su_m:g} m; paper 90.7 kg), with f1/f_sim "
                  f"{light.ratio:.3f}.")
+    return lines, at2
+
+
+def write_report(table: pd.DataFrame, cfg: DictConfig, out: Path) -> Path:
+    """report.md: each paper finding with the numbers this model gives, for every reading of
+    the paper's layer springs (per rail / per set), then the calibrated diameters."""
+    config = build(ValidateConfig, cfg)
+    nominal_vehicle, nominal_infra = config.vehicle, config.infrastructure
+    main = nominal_infra.spring_basis
+    lines = ["# Sensitivity analysis of the modeling solution (paper section 3)", "",
+             f"Coach: {nominal_vehicle.car_body_mass_kg:g} kg car body, k_v,s1 {nominal_vehicle.primary_stiffness_npm:g} N/m; "
+             f"track: k_i,su {nominal_infra.subgrade_stiffness_npm:g} N/m, rho_su {nominal_infra.subgrade_density_kgm3:g} kg/m3, "
+             f"k_i,sl {nominal_infra.sleeper_stiffness_npm:g} and k_i,ba {nominal_infra.ballast_stiffness_npm:g} N/m. "
+             f"f_sim from exudyn's eigen-solver at the static state (Hertz contacts linearised at the static axle load), "
+             f"subgrade mode by mass-weighted modal assurance. {int((table.spring_basis == main).sum() / max(len(cfg.methods), 1))} "
+             "configurations per diameter method.", "",
+             "The paper does not say whether k_i,sl and k_i,ba are per set (both rails) or per rail; a set then "
+             "holds twice the value. The findings are checked for each reading; the generator uses "
+             f"`infrastructure.spring_basis = {main}`.", ""]
+    bases = [main] + [b for b in config.spring_bases if b != main]
+    summary = []
+    for basis in bases:
+        paper = table[(table.diameter_method == "eq7") & (table.spring_basis == basis)]
+        if paper.empty:
+            continue
+        found, at2 = _findings(paper, cfg)
+        title = f"## Findings of the paper, checked: k_i,sl and k_i,ba {basis.replace('_', ' ')}"
+        lines += [title + (" (the generator's reading)" if basis == main else ""), "", *found, ""]
+        summary.append(f"{basis}: f1/f_sim at 2 m {at2.ratio.min():.3f} to {at2.ratio.max():.3f}, "
+                       f"at the nominal soil {_nominal(paper, cfg).ratio:.3f} (paper: about 1.1)")
+    if len(summary) > 1:
+        lines += ["Readings compared (eq7): " + "; ".join(summary) + ".", ""]
+    table = table[table.spring_basis == main]
     lines += ["", "## Beyond the paper: calibrated element diameters", "",
               "`chain`: theta such that a 4-DoF chain (axle on the primary suspension, contact, sleeper, ballast, "
               "subgrade) has its in-phase mode at f1. `mbs`: theta such that the full standstill MBS has its subgrade "
@@ -212,7 +264,7 @@ def run(cfg: DictConfig, progress: bool = True) -> Path:
     table = sensitivity_table(cfg, progress=progress)
     with atomic_dir(out) as staging:
         table.to_parquet(staging / "sensitivity.parquet", index=False)
-        write_figures(table, staging)
+        write_figures(main_reading(table, cfg), staging)
         report = write_report(table, cfg, staging)
         (staging / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
     log.info("wrote %s\n%s", out, (out / report.name).read_text())

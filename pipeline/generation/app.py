@@ -4,7 +4,9 @@
 2. Run the drive-by simulations in a joblib pool (``pool.backend``, ``pool.n_jobs``);
    each worker builds its own exudyn system and writes its own run files
    (``pipeline.run.execute_run``). Results stream back as runs finish, with a progress bar.
-3. Write ``runs.parquet`` and ``meta/info.json`` (resolved config, versions, counts).
+3. Write ``runs.parquet`` and ``meta/info.json`` (resolved config, versions, counts), and
+   once every run has finished the meta files of :mod:`pipeline.generation.metadata`
+   (splits, column statistics, provenance, the job log, the dataset card ``README.md``).
 
 Re-running the same command resumes: runs that already have a record are skipped.
 Per-run seeds come from ``dataset.seed`` and the run index, so the data do not depend on
@@ -28,17 +30,18 @@ from pipeline.config.app import run_app
 from pipeline.config.checks import CommandFailed, ConfigError
 from pipeline.config.typed import build
 from pipeline.generation.folder import data_config, dataset_dir, prepare, swap_in
+from pipeline.generation.metadata import stamped_run, write_meta
 from pipeline.generation.overview import plot_run
 from pipeline.generation.pool import LOCAL_BACKENDS, PoolBroken, run_all, worker_count
-from pipeline.generation.run import execute_run, run_seed
+from pipeline.generation.run import run_seed
 from pipeline.generation.schema import GenerateConfig
 from pipeline.storage.lock import dataset_lock
 
 log = logging.getLogger(__name__)
 
 #: measured by ``make bench`` (README): bytes per signal and profile row, track km per core-minute
-SIGNAL_BYTES_PER_ROW = 40.0
-PROFILE_BYTES_PER_ROW = 60.0
+SIGNAL_BYTES_PER_ROW = 23.0
+PROFILE_BYTES_PER_ROW = 31.0
 KM_PER_CORE_MINUTE = 20.0
 N_AXLES = 4
 
@@ -97,7 +100,7 @@ def generate(cfg: DictConfig, progress: bool = True) -> Path:
     folder = dataset_dir(cfg)
     wanted = data_config(plain)
     n_runs = config.dataset.n_runs
-    with dataset_lock(folder):
+    with dataset_lock(folder), storage.file_metadata(dataset=config.dataset.name, dataset_seed=config.dataset.seed):
         work, records = prepare(folder, wanted, bool(config.dataset.overwrite))
         todo = [rid for rid in range(n_runs) if rid not in records]
         n_jobs = _n_workers(config.pool, len(todo))
@@ -116,6 +119,8 @@ def generate(cfg: DictConfig, progress: bool = True) -> Path:
         ok = [r["run_id"] for r in runs if r["status"] == "ok"]
         if ok:
             log.info("quick look at run %d: %s", ok[0], plot_run(work, ok[0], work / "meta" / "overview.png"))
+        if complete:
+            write_meta(work, config)
         failed = [r for r in runs if r["status"] == "failed"]
         accepted = complete and (not failed or config.dataset.allow_failures)
         if accepted:
@@ -145,7 +150,7 @@ def _simulate(config: GenerateConfig, work: Path, todo: list[int], records: dict
     transient: list[dict] = []
 
     def job(rid: int):
-        return joblib.delayed(execute_run)(config, rid, run_seed(seed, rid), str(work), parent)
+        return joblib.delayed(stamped_run)(config, rid, run_seed(seed, rid), str(work), parent)
 
     with tqdm(total=len(todo), desc=f"drive-by runs ({work.name})", unit="run", disable=not progress) as bar:
         try:

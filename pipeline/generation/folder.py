@@ -34,7 +34,7 @@ __all__ = ["CONFIG_FILE", "dataset_dir", "staging_dir", "data_config", "config_d
 
 log = logging.getLogger(__name__)
 
-CONFIG_FILE = Path("meta") / "config.json"
+CONFIG_FILE = storage.schema.CONFIG_RELPATH
 #: keys that say where data go or how they are produced, not what they are
 NOT_DATA = {"pool": None, "paths": None, "dataset": ("root", "overwrite", "allow_failures")}
 _NOT_DATA_OVERRIDES = ("dataset=", "dataset.root", "dataset.overwrite", "dataset.allow_failures", "dataset.name", "pool",
@@ -113,6 +113,14 @@ def _verified(folder: Path, record: dict) -> str | None:
     return None
 
 
+def _stored_version(work: Path) -> str | None:
+    """The schema version of the dataset already in ``work`` (None: none, or unreadable)."""
+    try:
+        return str(json.loads((work / storage.schema.INFO_RELPATH).read_text())["schema_version"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def prepare(folder: Path, wanted: dict, overwrite: bool) -> tuple[Path, dict[int, dict]]:
     """The folder to write into and the verified records of runs already done.
 
@@ -120,6 +128,14 @@ def prepare(folder: Path, wanted: dict, overwrite: bool) -> tuple[Path, dict[int
     (the message lists the differing keys) or something that is not a dataset.
     """
     work = staging_dir(folder) if overwrite and folder.exists() else folder
+    version = _stored_version(work)
+    if version is not None and version.split(".")[0] != storage.SCHEMA_VERSION.split(".")[0]:
+        if work != folder:  # an older staging attempt: start afresh
+            shutil.rmtree(work)
+        else:
+            raise ConfigError("dataset.name", folder.name,
+                              f"{folder} holds a dataset of schema version {version}, this generator writes "
+                              f"{storage.SCHEMA_VERSION}; choose another dataset.name or set dataset.overwrite=true")
     stored_file = work / CONFIG_FILE
     if stored_file.exists():
         diff = config_diff(json.loads(stored_file.read_text()), wanted)

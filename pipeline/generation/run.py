@@ -3,9 +3,13 @@
 ``execute_run`` takes the validated configuration (:class:`GenerateConfig`, picklable), the
 run id, the run seed and the dataset folder, samples everything for the run from its own
 ``numpy.random.Generator``, simulates, writes the run's Parquet files and a record
-``meta/runs/<run_id>.json``, and returns the record. Any failure (infeasible geometry,
-solver divergence, tensile contact) becomes a record with ``status = "failed"`` and the
-error text; nothing of that run is left half-written.
+``meta/runs/<run_id>.json``, and returns the record. Any failure (infeasible geometry or
+solver divergence) becomes a record with ``status = "failed"`` and the
+error text; nothing of that run is left half-written. A run fails only for a named
+physical reason: infeasible geometry (``ValueError``: no element diameter) or a diverged
+solver (``SolverDivergedError``). Wheel lift-off is simulated and recorded
+(``n_liftoff_events``, ``liftoff_time_s``, ``min_contact_force_n``); a subgrade mode above
+what the irregularity excites is flagged (``label_observable``), not rejected.
 """
 
 from __future__ import annotations
@@ -26,14 +30,15 @@ from pipeline.storage.atomic import atomic_write
 from pipeline.simulation.drive_by import DriveBySettings, axle_schedule, choose_step, simulate_drive_by
 from pipeline.generation.schema import GenerateConfig
 from pipeline.physics.parameters import Vehicle
-from pipeline.track.irregularity import check_excitation, synthesize
+from pipeline.physics.rail import characteristic_length_m
+from pipeline.track.irregularity import max_excitation_frequency_hz, synthesize
 from pipeline.track.profiles import sample_profile
-from pipeline.track.ground_truth import build_track
+from pipeline.track.ground_truth import OBSERVABLE_COLUMN, build_track, with_observability
 
 RECORDS_DIR = Path("meta") / "runs"
 #: profile columns written to ``profiles/`` (x grid of the support profile)
 PROFILE_OUTPUT = ("x_m", "h_su_m", "rho_su_kgm3", "e_su_pa", "c_p_ms", "k_su_npm", "k_ba_npm", "k_sl_npm",
-                  "theta_m", "m_su_kg", "m_ba_kg", "f1_hz", "fsim_hz", "mode_mac", "mode_flag")
+                  "theta_m", "m_su_kg", "m_ba_kg", "f1_hz", "fsim_hz", "mode_mac", "mode_flag", OBSERVABLE_COLUMN)
 
 
 def run_seed(dataset_seed: int, run_id: int) -> int:
@@ -90,9 +95,16 @@ def simulate_run(config: GenerateConfig, seed: int, scalars: dict, root: str | N
     scalars.update(conditions, length_m=float(sim.length_m), diameter_method=method)
     vehicle = loaded_vehicle(config.vehicle, conditions["payload_kg"])
     length_m = float(sim.length_m)
-    profile = sample_profile(config.profile, length_m, sim.profile_dx_m, rng_profile, infra.poisson_ratio)
+    spreading_m = characteristic_length_m(infra)
+    scalars["rail_characteristic_length_m"] = spreading_m
+    profile = sample_profile(config.profile, length_m, sim.profile_dx_m, rng_profile, infra.poisson_ratio,
+                             spreading_length_m=spreading_m)
     scalars.update({k: v for k, v in profile.scalars.items() if np.isscalar(v)})
-    track = build_track(profile, infra, vehicle, method)
+    spec = config.irregularity
+    excitation_hz = max_excitation_frequency_hz(spec, conditions["speed_ms"]) if spec.active else np.inf
+    # the label mode must be excited: where f_sim lies above v / wavelength_min it is flagged, not rejected
+    track = with_observability(build_track(profile, infra, vehicle, method), float(sim.observable_ratio_max),
+                               excitation_hz)
 
     fsim = track.columns["fsim_hz"]
     rate = float(sim.output_rate_hz)
@@ -101,11 +113,7 @@ def simulate_run(config: GenerateConfig, seed: int, scalars: dict, root: str | N
     settings = DriveBySettings(
         speed_ms=conditions["speed_ms"], length_m=length_m, lead_in_m=float(sim.lead_in_m),
         step_s=step_s, output_rate_hz=rate,
-        sleeper_stiffness_modulation=float(sim.sleeper_stiffness_modulation),
-        accelerometer_noise_ms2=float(sim.accelerometer_noise_ms2))
-    spec = config.irregularity
-    if spec.active:  # the label mode must be excited (f1 over a stiff structure may exceed any MBS mode)
-        check_excitation(spec, settings.speed_ms, float(np.nanmax(fsim)))
+        sleeper_stiffness_modulation=float(sim.sleeper_stiffness_modulation), sensor=config.sensor)
     x_start, _ = axle_schedule(vehicle, settings)
     margin = 2.0 * spec.wavelength_min_m + 1.0
     x_irr, z_irr = synthesize(spec, length_m - x_start + 2 * margin, None, rng_irregularity)
@@ -117,15 +125,19 @@ def simulate_run(config: GenerateConfig, seed: int, scalars: dict, root: str | N
                    z_irr_rms_m=float(np.std(z_irr)), f1_min_hz=float(np.min(track.columns["f1_hz"])),
                    f1_max_hz=float(np.max(track.columns["f1_hz"])), fsim_min_hz=float(np.nanmin(fsim)),
                    fsim_max_hz=float(np.nanmax(fsim)),
-                   n_local_resonance_points=int(np.sum(track.columns["mode_flag"] == "local_resonance")))
+                   n_local_resonance_points=int(np.sum(track.columns["mode_flag"] == "local_resonance")),
+                   sensor=config.sensor.name, excitation_max_hz=float(excitation_hz),
+                   n_unexcited_points=int(np.sum(fsim >= excitation_hz)),
+                   observable_fraction=float(np.mean(track.columns[OBSERVABLE_COLUMN])))
     drive = (vehicle, infra, track, (x_irr, z_irr), settings, rng_noise)
+    summary: dict = {}
     if root is None:
-        signals = simulate_drive_by(*drive)
-        scalars["n_samples"] = int(signals["t_s"].size)
+        signals = simulate_drive_by(*drive, summary=summary)
+        scalars.update(summary, n_samples=int(signals["t_s"].size))
         return signals
     with dataset.SignalWriter(root, run_id, profile_columns) as writer:
-        simulate_drive_by(*drive, write=writer.write)
-    scalars["n_samples"] = writer.n_rows
+        simulate_drive_by(*drive, write=writer.write, summary=summary)
+    scalars.update(summary, n_samples=writer.n_rows)
     return None
 
 
@@ -178,7 +190,7 @@ def _discard(root: str, run_id: int) -> None:
 def execute_run(config: GenerateConfig, run_id: int, seed: int, root: str, parent_pid: int | None = None) -> dict:
     """Worker entry point: simulate, write the run's files and its record; never raises.
 
-    A physics failure (infeasible geometry, diverged solver, tensile contact) is recorded
+    A physics failure (infeasible geometry, diverged solver) is recorded
     with ``status = "failed"``; a transient one (:data:`TRANSIENT_ERRORS`: disk full, I/O,
     memory) returns ``status = "transient"`` and writes no record, so a rerun retries it.
     """

@@ -16,6 +16,8 @@ from hydra.core.config_store import ConfigStore
 from pipeline.config.checks import choice, flag, integer, number, one_of_or_number, text
 from pipeline.physics.elements import DIAMETER_METHODS
 from pipeline.physics.parameters import Infrastructure, Vehicle
+from pipeline.simulation.sensor import SensorSpec
+from pipeline.track.ground_truth import OBSERVABLE_RATIO_MAX
 from pipeline.track.irregularity import IrregularitySpec, max_excitation_frequency_hz
 from pipeline.track.profile_spec import ProfileSpec
 
@@ -44,8 +46,9 @@ class SimConfig:
     step_s: Any = one_of_or_number("auto", ("auto",), ge=1e-5, le=MAX_STEP_S, doc="solver step [s] or auto")
     output_rate_hz: float = number(1000.0, ge=10, le=MAX_OUTPUT_RATE_HZ, doc="sensor sample rate [Hz]")
     sleeper_stiffness_modulation: float = number(0.1, ge=0, le=0.9, doc="relative k_sl harmonic amplitude")
-    accelerometer_noise_ms2: float = number(0.0, ge=0, doc="white measurement noise std [m/s^2]")
     profile_dx_m: float = number(0.25, gt=0, doc="grid of the support profile [m]")
+    observable_ratio_max: float = number(OBSERVABLE_RATIO_MAX, gt=1, doc="label_observable is false where f1/f_sim is "
+                                         "above this or below its inverse")
 
     def rules(self):
         if self.speed_spread_kmh >= self.speed_kmh:
@@ -117,12 +120,17 @@ class GenerateConfig:
     modeling: ModelingConfig = field(default_factory=ModelingConfig)
     profile: ProfileSpec
     irregularity: IrregularitySpec = field(default_factory=IrregularitySpec)
+    sensor: SensorSpec = field(default_factory=SensorSpec)
     sim: SimConfig = field(default_factory=SimConfig)
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     pool: PoolConfig = field(default_factory=PoolConfig)
     paths: PathsConfig = field(default_factory=PathsConfig)
 
     def rules(self):
+        nyquist_hz = self.sim.output_rate_hz / 2.0
+        if self.sensor.highpass_hz is not None and self.sensor.highpass_hz >= nyquist_hz:
+            yield ("sensor.highpass_hz", self.sensor.highpass_hz,
+                   f"below half the output rate (sim.output_rate_hz / 2 = {nyquist_hz:g} Hz)")
         for key, value, allowed in self.profile.track_rules(self.sim.length_m, self.infrastructure.poisson_ratio):
             yield f"profile.{key}", value, allowed
         limits = self.profile.f1_limits_hz

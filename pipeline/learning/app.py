@@ -6,7 +6,10 @@ is checked before anything is read: a bad value is one line, ``key = value is no
 (:func:`pipeline.storage.load`), builds the window feature table
 (:mod:`pipeline.learning.features`: spectral features of the axle acceleration and the run
 speed; never track parameters), splits it into training and held-out *runs* (no run has
-windows on both sides) and fits and scores the estimators of
+windows on both sides: the held-out runs are the ``test`` split of the dataset's
+``meta/splits.json``, or ``split.test_run_ids`` when given, or for a dataset without
+splits.json ``split.test_fraction`` of the runs drawn with ``seed``; the training runs are
+all the others, the ``validation`` split included) and fits and scores the estimators of
 :mod:`pipeline.learning.estimators` (the baselines ``dummy``, ``physics_peak``,
 ``physics_calibrated`` and one scikit-learn ``Pipeline`` per entry of the ``model`` config
 group, ``conf/model/``). Optionally (``label_max_hz``) samples whose label lies above what
@@ -91,6 +94,23 @@ def _usable_runs(config: TrainConfig, root: Path) -> tuple[list[int], pd.DataFra
     return ok, runs
 
 
+def _held_out_runs(config: TrainConfig, root: Path, groups: np.ndarray) -> tuple[list[int] | None, str]:
+    """The held-out run ids and how they were chosen (None: draw ``test_fraction`` of the runs)."""
+    if config.split.test_run_ids is not None:
+        return list(config.split.test_run_ids), "given held-out runs (split.test_run_ids)"
+    try:
+        test = D.read_splits(root)["test"]
+    except FileNotFoundError:
+        return None, "random held-out runs (split.test_fraction; the dataset has no meta/splits.json)"
+    have = {int(g) for g in np.unique(groups)}
+    test = sorted(i for i in test if i in have)
+    if not test or len(test) >= len(have):
+        log.warning("the test split of %s/meta/splits.json leaves no held-out or no training run with windows; "
+                    "drawing split.test_fraction of the runs instead", root)
+        return None, "random held-out runs (split.test_fraction; the splits.json test runs have no windows)"
+    return test, "test split of meta/splits.json"
+
+
 def _write_outputs(tmp: Path, config: TrainConfig, metrics: dict, ev: Evaluation, best: str, y: np.ndarray,
                    meta: pd.DataFrame, root: Path) -> None:
     import joblib
@@ -138,8 +158,9 @@ def run(cfg: Any) -> dict[str, Any]:
              len(np.unique(groups)), time.perf_counter() - t_start)
 
     split = config.split
-    train_ids, test_ids = split_runs(groups, split.test_fraction, config.seed, split.test_run_ids)
-    log.info("split: %d training runs, %d held-out runs %s", len(train_ids), len(test_ids), test_ids)
+    held_out, method = _held_out_runs(config, root, groups)
+    train_ids, test_ids = split_runs(groups, split.test_fraction, config.seed, held_out)
+    log.info("split (%s): %d training runs, %d held-out runs %s", method, len(train_ids), len(test_ids), test_ids)
     ev = fit_and_evaluate(X, y, groups, models, test_ids, split.cv_folds)
 
     learned = [n for n in ev.metrics if n not in BASELINES]
@@ -162,7 +183,7 @@ def run(cfg: Any) -> dict[str, Any]:
             "n_windows_above_label_max": n_above,
         },
         "split": {
-            "method": "held-out runs" if split.test_run_ids is None else "given held-out runs",
+            "method": method,
             "test_fraction": split.test_fraction,
             "seed": config.seed,
             "train_run_ids": ev.train_run_ids,

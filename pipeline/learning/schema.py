@@ -30,11 +30,14 @@ SCALERS = ("standard", "robust", "none")
 
 @dataclass(kw_only=True)
 class SplitConfig:
-    """Held-out runs: no run has windows on both sides (``split``)."""
+    """Held-out runs: no run has windows on both sides (``split``). By default the held-out
+    runs are the dataset's ``test`` split (``meta/splits.json``)."""
 
     test_fraction: float = number(0.25, gt=0, lt=1,
-                                  doc="share of the ok runs held out (>= 1 run, >= 1 left to train)")
-    test_run_ids: Optional[List[int]] = field(default=None, metadata={"doc": "or an explicit list of held-out run ids"})
+                                  doc="datasets without meta/splits.json: share of the ok runs held out "
+                                      "(>= 1 run, >= 1 left to train)")
+    test_run_ids: Optional[List[int]] = field(default=None, metadata={
+        "doc": "or an explicit list of held-out run ids (instead of the splits.json test split)"})
     cv_folds: int = integer(0, ge=0, doc=">= 2: also GroupKFold (by run) MAE over the training runs; 0: off")
 
     def rules(self):

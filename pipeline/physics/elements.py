@@ -21,6 +21,7 @@ import numpy as np
 from pipeline.physics import linear_model
 
 from pipeline.physics import modal
+from pipeline.physics.contact import contact_springs
 from pipeline.physics.modeling import solve_modeling_solution
 from pipeline.physics.parameters import Infrastructure, TrackSet, Vehicle
 
@@ -31,8 +32,13 @@ _BISECTION_STEPS = 60
 CALIBRATION_TOLERANCE = 1e-3
 
 
-def layer_sets(infra: Infrastructure, theta_m, h_su_m, rho_su_kgm3, k_su_npm, k_ba_npm=None, k_sl_npm=None) -> dict:
-    """``TrackSet`` fields as arrays for given diameters and local soil (broadcast)."""
+def layer_sets(infra: Infrastructure, vehicle: Vehicle, theta_m, h_su_m, rho_su_kgm3, k_su_npm, k_ba_npm=None,
+               k_sl_npm=None) -> dict:
+    """``TrackSet`` fields as arrays for given diameters and local soil (broadcast).
+
+    The layer springs default to the nominal ones of one set (``infra.spring_basis``
+    applied); the contact stiffness is the Hertz contact of ``infra`` linearised at the
+    static axle load of ``vehicle`` (``pipeline.physics.contact``)."""
     theta = np.asarray(theta_m, dtype=float)
     shape = np.broadcast(theta, h_su_m, rho_su_kgm3, k_su_npm).shape
     full = lambda v: np.broadcast_to(np.asarray(v, dtype=float), shape)  # noqa: E731
@@ -40,11 +46,11 @@ def layer_sets(infra: Infrastructure, theta_m, h_su_m, rho_su_kgm3, k_su_npm, k_
         "sleeper_mass_kg": full(infra.sleeper_body_mass_kg),
         "ballast_mass_kg": full(np.pi / 4 * theta**2 * infra.ballast_height_m * infra.ballast_density_kgm3),
         "subgrade_mass_kg": full(np.pi / 4 * theta**2 * np.asarray(h_su_m) * np.asarray(rho_su_kgm3)),
-        "sleeper_stiffness_npm": full(infra.sleeper_stiffness_npm if k_sl_npm is None else k_sl_npm),
-        "ballast_stiffness_npm": full(infra.ballast_stiffness_npm if k_ba_npm is None else k_ba_npm),
+        "sleeper_stiffness_npm": full(infra.sleeper_stiffness_per_set_npm if k_sl_npm is None else k_sl_npm),
+        "ballast_stiffness_npm": full(infra.ballast_stiffness_per_set_npm if k_ba_npm is None else k_ba_npm),
         "subgrade_stiffness_npm": full(k_su_npm),
         "layer_damping_nspm": full(infra.layer_damping_nspm),
-        "contact_stiffness_npm": full(infra.contact_stiffness_npm),
+        "contact_stiffness_npm": full(contact_springs(infra, vehicle)["contact_stiffness_npm"]),
         "contact_damping_nspm": full(infra.contact_damping_nspm),
     }
 
@@ -145,13 +151,13 @@ def element_geometry(
     theta = ms.element_diameter_m
     if method != "eq7":
         def frequency(th):
-            sets = layer_sets(infra, th, h, rho, ms.subgrade_stiffness_npm, k_ba_npm, k_sl_npm)
+            sets = layer_sets(infra, vehicle, th, h, rho, ms.subgrade_stiffness_npm, k_ba_npm, k_sl_npm)
             if method == "chain":
                 return chain_frequency(vehicle, sets).reshape(np.shape(th))
             return mbs_subgrade_frequency(vehicle, sets).frequency_hz.reshape(np.shape(th))
 
         theta = calibrate_diameter(frequency, np.broadcast_to(ms.f1_hz, np.broadcast(theta, h, rho).shape))
-    sets = layer_sets(infra, theta, h, rho, ms.subgrade_stiffness_npm, k_ba_npm, k_sl_npm)
+    sets = layer_sets(infra, vehicle, theta, h, rho, ms.subgrade_stiffness_npm, k_ba_npm, k_sl_npm)
     return {
         "c_p_ms": ms.p_wave_velocity_ms,
         "e_su_pa": ms.youngs_modulus_pa,

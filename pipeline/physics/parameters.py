@@ -10,9 +10,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from pipeline.config.checks import number
+from pipeline.config.checks import choice, number
 
-__all__ = ["Vehicle", "Infrastructure", "TrackSet"]
+__all__ = ["Vehicle", "Infrastructure", "TrackSet", "SPRING_BASES"]
+
+#: how the paper's k_i,sl and k_i,ba are read: the value of one set (both rails), or of one rail
+SPRING_BASES = ("per_set", "per_rail")
+_RAILS_PER_SET = {"per_set": 1.0, "per_rail": 2.0}
 
 
 def _positive(doc: str = ""):
@@ -38,6 +42,7 @@ class Vehicle:
     secondary_damping_nspm: float = _non_negative("secondary damping per bogie, C_v,s2 [N s/m]")
     bogie_centre_distance_m: float = _positive("distance of the bogie centres, 2 l_c [m]")
     wheelbase_m: float = _positive("bogie wheelbase, 2 l_w [m]")
+    wheel_radius_m: float = _positive("wheel rolling radius, R_w (Hertz contact) [m]")
 
     def rules(self):
         if self.wheelbase_m >= self.bogie_centre_distance_m:
@@ -62,8 +67,10 @@ class Infrastructure:
     sleeper_length_m: float = _positive("sleeper length, 2a [m]")
     sleeper_width_m: float = _positive("sleeper width, 2b [m]")
     sleeper_spacing_m: float = _positive("sleeper spacing, L_sl [m]")
-    sleeper_stiffness_npm: float = _positive("sleeper -> ballast spring per set, k_i,sl [N/m]")
-    ballast_stiffness_npm: float = _positive("ballast -> subgrade spring per set, k_i,ba [N/m]")
+    sleeper_stiffness_npm: float = _positive("sleeper -> ballast spring, k_i,sl, per spring_basis [N/m]")
+    ballast_stiffness_npm: float = _positive("ballast -> subgrade spring, k_i,ba, per spring_basis [N/m]")
+    spring_basis: str = choice(options=SPRING_BASES,
+                               doc="k_i,sl and k_i,ba are per set (both rails) or per rail (a set has two)")
     layer_damping_nspm: float = _non_negative("damping of every layer spring, C_i,l [N s/m]")
     ballast_height_m: float = _positive("ballast layer height [m]")
     ballast_density_kgm3: float = _positive("ballast density [kg/m^3]")
@@ -71,8 +78,21 @@ class Infrastructure:
     subgrade_density_kgm3: float = _positive("nominal subgrade density [kg/m^3]")
     subgrade_stiffness_npm: float = _positive("nominal subgrade spring to ground, k_i,su [N/m]")
     poisson_ratio: float = number(gt=0, lt=0.5, doc="Poisson's ratio of the subgrade soil")
-    contact_stiffness_npm: float = _positive("wheel/rail contact spring per axle [N/m]")
-    contact_damping_nspm: float = _non_negative("wheel/rail contact damping per axle [N s/m]")
+    rail_head_radius_m: float = _positive("transverse radius of the rail head, R_r (Hertz contact) [m]")
+    steel_youngs_modulus_pa: float = _positive("Young's modulus of wheel and rail steel (Hertz contact) [Pa]")
+    steel_poisson_ratio: float = number(gt=0, lt=0.5, doc="Poisson's ratio of wheel and rail steel")
+    contact_damping_nspm: float = _non_negative("wheel/rail contact damping per axle, while in contact [N s/m]")
+    rail_bending_stiffness_nm2: float = _positive("bending stiffness E I of one rail (load spreading) [N m^2]")
+
+    @property
+    def sleeper_stiffness_per_set_npm(self) -> float:
+        """The sleeper-level spring of one set (two rails) [N/m]."""
+        return self.sleeper_stiffness_npm * _RAILS_PER_SET[self.spring_basis]
+
+    @property
+    def ballast_stiffness_per_set_npm(self) -> float:
+        """The ballast spring of one set (two rails) [N/m]."""
+        return self.ballast_stiffness_npm * _RAILS_PER_SET[self.spring_basis]
 
     @property
     def sleeper_body_mass_kg(self) -> float:
@@ -94,5 +114,5 @@ class TrackSet:
     ballast_stiffness_npm: float
     subgrade_stiffness_npm: float
     layer_damping_nspm: float
-    contact_stiffness_npm: float
+    contact_stiffness_npm: float  # the Hertz contact linearised at the static axle load (pipeline.physics.contact)
     contact_damping_nspm: float

@@ -10,24 +10,25 @@ period L_sl.
 
 The run starts with the leading axle ``lead_in_m`` before x = 0 (transients from the
 static start decay there) and ends when the trailing axle reaches the track end; each
-axle's samples are kept while it is on the track, 0 <= x <= length. SI units throughout
-(m, s, m/s, m/s^2, N), as the names' suffixes say.
+axle's samples are kept while it is on the track, 0 <= x <= length. The solver state is
+recorded every step and passes the sensor chain (``pipeline.simulation.sensor``: anti-alias
+filter, decimation to the output rate, noise, ...); the wheel/rail contact is Hertzian, so
+a wheel may lift off: the run records it (count, time in the air, smallest contact force)
+instead of failing. SI units throughout (m, s, m/s, m/s^2, N), as the names' suffixes say.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.physics.contact import contact_springs
 from pipeline.physics.parameters import Infrastructure, TrackSet, Vehicle
 from pipeline.simulation.model import CoachTrackModel
+from pipeline.simulation.sensor import SensorChain, SensorSpec
 from pipeline.simulation.solver import simulate
-from pipeline.track.ground_truth import GROUND_TRUTH_COLUMNS, Track
-
-
-class ContactLossError(RuntimeError):
-    """The wheel/rail contact force went tensile: the linear contact model is invalid."""
+from pipeline.track.ground_truth import GROUND_TRUTH_COLUMNS, OBSERVABLE_COLUMN, Track
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,20 @@ class DriveBySettings:
     step_s: float = 1e-3
     output_rate_hz: float = 1000.0
     sleeper_stiffness_modulation: float = 0.1  # relative amplitude of the k_sl harmonic
-    accelerometer_noise_ms2: float = 0.0  # white noise std added to the measured acceleration
+    sensor: SensorSpec = field(default_factory=SensorSpec)  # accelerometer chain (ideal: the state at the output times)
+
+    @property
+    def steps_per_sample(self) -> int:
+        """Solver steps per output sample (1 / (output_rate_hz step_s), a whole number)."""
+        ratio = 1.0 / (self.output_rate_hz * self.step_s)
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(f"1 / output_rate_hz must be a whole multiple of step_s ({self.step_s:g} s)")
+        return int(round(ratio))
+
+
+#: signal columns of the acceleration channels, from the solver's fields
+CHANNELS = {"acc_ms2": "axle_acceleration_ms2", "acc_bogie_ms2": "bogie_acceleration_ms2",
+            "acc_bogie_centre_ms2": "bogie_centre_acceleration_ms2", "acc_car_body_ms2": "car_body_acceleration_ms2"}
 
 
 #: largest relative period error of the subgrade mode the time step may cause (free-decay test)
@@ -138,64 +152,106 @@ def simulate_drive_by(
     settings: DriveBySettings,
     rng: np.random.Generator,
     write=None,
+    summary: dict | None = None,
 ) -> dict[str, np.ndarray] | None:
     """Integrate one passage into tidy signal columns (one row per axle x sample).
 
-    ``irregularity`` is ``(x_m, z_m)`` on a fine grid covering the whole passage. With
-    ``write``, the signals stream out in chunks, ``write(columns)``, as the solver produces
-    them (memory independent of the track length) and nothing is returned; without, the
-    whole table is returned. Raises ``ContactLossError`` if a contact force goes tensile on
-    the track (the run stops there).
+    ``irregularity`` is ``(x_m, z_m)`` on a fine grid covering the whole passage; ``rng``
+    draws the sensor noise. With ``write``, the signals stream out in chunks,
+    ``write(columns)``, as the solver produces them (memory independent of the track
+    length) and nothing is returned; without, the whole table is returned. ``summary`` (a
+    dict) receives the wheel lift-off statistics over the samples on the track (solver
+    rate, all axles): ``n_liftoff_events``, ``liftoff_time_s``, ``min_contact_force_n``.
+    Raises ``SolverDivergedError`` if the solver fails.
     """
     offsets = np.asarray(vehicle.axle_offsets_m())
     x_start, duration = axle_schedule(vehicle, settings)
-    n_steps = int(np.ceil(duration / settings.step_s))
+    chain = SensorChain(settings.sensor, settings.steps_per_sample, settings.output_rate_hz, rng)
+    n_steps = int(np.ceil(duration / settings.step_s - 1e-9)) + chain.lookahead_steps
     feed = TrackFeed(track, irregularity, x_start + offsets, settings.speed_ms, settings.step_s)
     first = {key: v[0] for key, v in feed.layer_values(feed.positions([0])).items()}
+    contact = contact_springs(infra, vehicle)
     start_sets = [TrackSet(**{key: float(v[i]) for key, v in first.items()}, layer_damping_nspm=infra.layer_damping_nspm,
-                           contact_stiffness_npm=infra.contact_stiffness_npm,
+                           contact_stiffness_npm=contact["contact_stiffness_npm"],
                            contact_damping_nspm=infra.contact_damping_nspm) for i in range(offsets.size)]
     model = CoachTrackModel(vehicle, start_sets)
     model.modulate_sleeper_stiffness(settings.sleeper_stiffness_modulation, infra.sleeper_spacing_m,
                                      x_start + offsets, settings.speed_ms)
     kept: list[dict[str, np.ndarray]] = []
-    loss: list[str] = []
+    liftoff = LiftOff(settings.step_s)
 
-    def sink(chunk) -> bool:
-        x = x_start + settings.speed_ms * chunk.t_s[:, None] + offsets[None, :]
-        on_track = (x >= 0.0) & (x <= settings.length_m)
-        tensile = on_track & (chunk.contact_force_n < 0.0)
-        if tensile.any():
-            j, i = np.argwhere(tensile)[0]
-            loss.append(f"tensile wheel/rail contact force on axle {i + 1} at x = {x[j, i]:.2f} m "
-                        f"(t = {chunk.t_s[j]:.3f} s, {chunk.contact_force_n[j, i]:.0f} N): "
-                        "the wheel would lift off; reduce speed or irregularity")
-            return False
-        columns = _tidy(chunk, x, on_track, settings.accelerometer_noise_ms2, rng)
+    def positions(t_s):
+        x = x_start + settings.speed_ms * t_s[:, None] + offsets[None, :]
+        return x, (x >= 0.0) & (x <= settings.length_m)
+
+    def emit(out) -> None:
+        if out is None:
+            return
+        x, on_track = positions(out.t_s)
+        columns = _tidy(out, x, on_track)
         columns.update(track.at(columns["x_m"], GROUND_TRUTH_COLUMNS))
+        if OBSERVABLE_COLUMN in track.columns:  # observable only where both neighbouring grid points are
+            share = np.interp(columns["x_m"], track.x_m, track.columns[OBSERVABLE_COLUMN].astype(float))
+            columns[OBSERVABLE_COLUMN] = share > 1.0 - 1e-9
         if columns["t_s"].size:
             (write or kept.append)(columns)
+
+    def sink(chunk) -> bool:
+        _, on_track = positions(chunk.t_s)
+        liftoff.add(chunk.contact_force_n, on_track)
+        emit(chain.process(chunk))
         return True
 
-    simulate(model, end_time_s=n_steps * settings.step_s, step_s=settings.step_s,
-             output_period_s=1.0 / settings.output_rate_hz, update=feed, update_masses=True, sink=sink)
-    if loss:
-        raise ContactLossError(loss[0])
+    simulate(model, end_time_s=n_steps * settings.step_s, step_s=settings.step_s, output_period_s=settings.step_s,
+             update=feed, update_masses=True, sink=sink)
+    emit(chain.finish())
+    if summary is not None:
+        summary.update(liftoff.summary())
     if write is None:
         return {k: np.concatenate([c[k] for c in kept]) for k in kept[0]}
     return None
 
 
-def _tidy(chunk, x: np.ndarray, on_track: np.ndarray, noise_ms2: float, rng: np.random.Generator) -> dict:
-    """Sensor chunk -> tidy rows (axle-major) of the samples on the track, noise added."""
-    acc = chunk.axle_acceleration_ms2
-    if noise_ms2 > 0:
-        acc = acc + rng.normal(0.0, noise_ms2, size=acc.shape)
+class LiftOff:
+    """Wheel lift-off events over streamed solver-rate samples (per axle, on the track only).
+
+    An event is a sample in the air (contact force 0) that follows one in contact; the time
+    in the air is the number of samples in the air times the step, summed over the axles."""
+
+    def __init__(self, step_s: float):
+        self.step_s = step_s
+        self.events = 0
+        self.samples_in_air = 0
+        self.min_force_n = np.inf
+        self._last_in_air: dict[int, bool] = {}  # per axle: the last on-track sample was in the air
+
+    def add(self, force_n: np.ndarray, on_track: np.ndarray) -> None:
+        for i in range(force_n.shape[1]):
+            rows = np.flatnonzero(on_track[:, i])
+            if not rows.size:
+                continue
+            air = force_n[rows, i] <= 0.0
+            previous = np.concatenate([[self._last_in_air.get(i, bool(air[0]))], air[:-1]])
+            self.events += int(np.sum(air & ~previous))
+            self.samples_in_air += int(air.sum())
+            self.min_force_n = min(self.min_force_n, float(force_n[rows, i].min()))
+            self._last_in_air[i] = bool(air[-1])
+
+    def summary(self) -> dict[str, float]:
+        return {"n_liftoff_events": int(self.events), "liftoff_time_s": self.samples_in_air * self.step_s,
+                "min_contact_force_n": float(self.min_force_n) if np.isfinite(self.min_force_n) else float("nan")}
+
+
+def _tidy(chunk, x: np.ndarray, on_track: np.ndarray) -> dict:
+    """Output chunk -> tidy rows (axle-major) of the samples on the track."""
     rows = [np.flatnonzero(on_track[:, i]) for i in range(x.shape[1])]
-    return {
+    columns = {
         "axle": np.concatenate([np.full(r.size, i + 1, dtype=np.int16) for i, r in enumerate(rows)]),
         "t_s": np.concatenate([chunk.t_s[r] for r in rows]),
         "x_m": np.concatenate([x[r, i] for i, r in enumerate(rows)]),
-        "acc_ms2": np.concatenate([acc[r, i] for i, r in enumerate(rows)]),
-        "contact_force_n": np.concatenate([chunk.contact_force_n[r, i] for i, r in enumerate(rows)]),
     }
+    for column, name in CHANNELS.items():
+        values = getattr(chunk, name)
+        columns[column] = np.concatenate([values[r, i] for i, r in enumerate(rows)])
+    columns["contact_force_n"] = np.concatenate([chunk.contact_force_n[r, i] for i, r in enumerate(rows)])
+    return columns

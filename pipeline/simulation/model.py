@@ -11,8 +11,20 @@ analysis the same coordinates are removed), so they move in bounce and pitch onl
 sleepers, ballast and subgrade cylinders are ``Mass1D`` bodies moving vertically.
 Suspensions are ``CartesianSpringDamper`` elements acting vertically between body points;
 the wheel/rail contact and the layer springs are ``CoordinateSpringDamper`` elements:
-axle -(k_H)- sleeper -(k_sl)- ballast -(k_ba)- subgrade -(k_su)- ground. The track
-vertical irregularity is the contact spring's offset.
+axle -(Hertz)- sleeper -(k_sl)- ballast -(k_ba)- subgrade -(k_su)- ground.
+
+- Contact: F = C_H delta^1.5 (+ c_H d(delta)/dt while in contact, never tensile) for
+  delta > 0 and F = 0 otherwise (the wheel lifts off), as a symbolic (C++) spring-force
+  user function. ``delta = delta_0 + r - (z_axle - z_sleeper)``: the reference configuration
+  holds the static approach delta_0 (so z = 0 is the contact under its static load W) and
+  the track vertical irregularity r is the spring's offset. C_H and delta_0 follow from the
+  set's linearised ``contact_stiffness_npm`` and W (``pipeline.physics.contact``).
+- Self-weight preload: each layer spring carries the weight of the infrastructure bodies
+  above it in its offset (sleeper spring m_sl g / k_sl, ballast spring (m_sl + m_ba) g /
+  k_ba, subgrade spring (m_sl + m_ba + m_su) g / k_su), updated whenever a layer mass or
+  stiffness changes. Gravity acts on every body, so the infrastructure bodies rest at z = 0
+  under their own weight and move only under the axle load and the dynamics: a travelling
+  set whose masses or stiffnesses change shows no self-weight settlement along the track.
 
 Every worker builds its own ``CoachTrackModel`` (a fresh ``SystemContainer``).
 """
@@ -24,10 +36,25 @@ import exudyn.itemInterface as ei
 import numpy as np
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
+from pipeline.physics.contact import GRAVITY_MS2, hertz_law_from_linearisation, static_axle_load_n
 from pipeline.physics.parameters import TrackSet, Vehicle
 from pipeline.physics.topology import DOF_NAMES, N_SETS, SET_LAYERS
 
-GRAVITY_MS2 = 9.81
+#: numerical differentiation step for exudyn's Jacobians of the user-function springs,
+#: relative to max(|q|, minimum size): with these the modes at the static state match the
+#: hand-assembled (linearised) ones to ~5e-8; exudyn's defaults (1e-7, 0.01) give ~4e-5
+JACOBIAN_RELATIVE_EPSILON = 1e-9
+JACOBIAN_MINIMUM_COORDINATE_M = 1e-4
+
+
+def numerical_differentiation(settings: exu.SimulationSettings) -> exu.SimulationSettings:
+    """Set the Jacobian step of the static solver and the time integration (see above)."""
+    for newton in (settings.staticSolver.newton, settings.timeIntegration.newton):
+        newton.numericalDifferentiation.relativeEpsilon = JACOBIAN_RELATIVE_EPSILON
+        newton.numericalDifferentiation.minimumCoordinateSize = JACOBIAN_MINIMUM_COORDINATE_M
+    return settings
+
+
 _VERTICAL = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # Mass1D local x -> global y
 
 
@@ -45,6 +72,13 @@ class CoachTrackModel:
         self._node_names: list[tuple[int, dict[int, str]]] = []  # node -> {coordinate: name}
         self._fixed_nodes: list[int] = []
         self._symbolic_functions: list = []  # exudyn needs them alive while it integrates
+        self.static_load_n = static_axle_load_n(vehicle)
+        laws = [hertz_law_from_linearisation(ts.contact_stiffness_npm, self.static_load_n) for ts in sets]
+        self.hertz_constant_npm15 = np.array([c for c, _ in laws])
+        self.static_approach_m = np.array([d for _, d in laws])
+        self.contact_damping_nspm = np.array([ts.contact_damping_nspm for ts in sets])
+        self._layer_state = {f"{layer}_{what}": np.array([getattr(ts, f"{layer}_{what}") for ts in sets], dtype=float)
+                             for layer in SET_LAYERS for what in ("mass_kg", "stiffness_npm")}
         self._build()
 
     # -- construction ---------------------------------------------------------------
@@ -79,7 +113,8 @@ class CoachTrackModel:
             markers = {layer: self._coordinate_marker(nodes[layer]) for layer in SET_LAYERS}
             contact = mbs.AddObject(ei.CoordinateSpringDamper(
                 markerNumbers=[markers["sleeper"], axle_marker],
-                stiffness=ts.contact_stiffness_npm, damping=ts.contact_damping_nspm))
+                stiffness=float(self.hertz_constant_npm15[i - 1]), damping=ts.contact_damping_nspm))
+            self._hertz_contact(contact, float(self.static_approach_m[i - 1]))
             springs = {
                 "sleeper": self._coordinate_spring(markers["ballast"], markers["sleeper"], ts.sleeper_stiffness_npm, ts.layer_damping_nspm),
                 "ballast": self._coordinate_spring(markers["subgrade"], markers["ballast"], ts.ballast_stiffness_npm, ts.layer_damping_nspm),
@@ -93,7 +128,37 @@ class CoachTrackModel:
         for layer in SET_LAYERS:
             self._targets[f"{layer}_stiffness_npm"] = ([s[layer] for s in self.layer_springs], "stiffness")
             self._targets[f"{layer}_mass_kg"] = ([b[layer] for b in self.layer_bodies], "mass")
+        self._set_preload()
         mbs.Assemble()
+
+    def _hertz_contact(self, contact: int, approach_m: float) -> None:
+        """F = C_H delta^1.5 (+ c d(delta)/dt, never tensile) while delta = delta_0 + r - (z_a - z_s) > 0,
+        else 0; exudyn's spring force is tension-positive: it returns -F."""
+
+        def springForceUserFunction(mbs, t, itemNumber, displacement, velocity, stiffness, damping, offset):
+            delta = approach_m + offset - displacement
+            force = stiffness * exu.symbolic.max(delta, 0.0) ** 1.5 - damping * velocity
+            zero = exu.symbolic.Real(0.0)
+            return -exu.symbolic.IfThenElse(delta > zero, exu.symbolic.max(force, zero), zero)
+
+        function = CreateSymbolicUserFunction(self.mbs, springForceUserFunction, "springForceUserFunction", contact)
+        self.mbs.SetObjectParameter(contact, "springForceUserFunction", function)
+        self._symbolic_functions.append(function)
+
+    def _set_preload(self, changed=SET_LAYERS) -> None:
+        """Layer-spring offsets carrying the self-weight of the bodies above (0 without gravity),
+        for the springs whose offset depends on ``changed`` layers (a layer's mass moves its own
+        spring's and every spring below; its stiffness only its own)."""
+        g = GRAVITY_MS2 if self.gravity else 0.0
+        state = self._layer_state
+        weight = np.zeros(N_SETS)
+        for layer in SET_LAYERS:  # top down: sleeper, ballast, subgrade
+            weight = weight + g * state[f"{layer}_mass_kg"]
+            if layer not in changed:
+                continue
+            offsets = (weight / state[f"{layer}_stiffness_npm"]).tolist()
+            for springs, offset in zip(self.layer_springs, offsets):
+                self.mbs.SetObjectParameter(springs[layer], "offset", offset)
 
     def _rigid_body_2d(self, name: str, x_m: float, mass_kg: float, inertia_kgm2: float) -> int:
         node = self.mbs.AddNode(ei.NodeRigidBody2D(referenceCoordinates=[x_m, 0.0, 0.0]))
@@ -166,33 +231,63 @@ class CoachTrackModel:
         return [self.mbs.GetNodeODE2Index(n) for n in self._fixed_nodes]
 
     # -- modal analysis -------------------------------------------------------------
-    def undamped_modes(self) -> tuple[np.ndarray, np.ndarray]:
+    def undamped_modes(self, at_static_state: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Eigenfrequencies [Hz] and mode shapes (rows in ``DOF_NAMES`` order) from exudyn.
 
-        Uses ``ComputeODE2Eigenvalues`` with the fixed horizontal coordinates removed.
+        With ``at_static_state`` (and gravity), the static equilibrium is solved first and
+        the modes are those of the system linearised there (the Hertz contacts at their
+        static load). Uses ``ComputeODE2Eigenvalues`` with the fixed horizontal coordinates
+        removed; exudyn differentiates the user-function springs numerically.
         """
         fixed = self.fixed_coordinates()
         n_free = self.mbs.systemData.ODE2Size() - len(fixed)
-        settings = exu.SimulationSettings()
+        settings = numerical_differentiation(exu.SimulationSettings())
         settings.linearSolver.solverType = exu.LinearSolverType.EXUdense
+        if at_static_state and self.gravity:
+            self.place_axles_on_rails()
+            static = numerical_differentiation(exu.SimulationSettings())
+            static.solution.file.write = False
+            static.solution.sensors.active = False
+            static.staticSolver.verboseMode = 0
+            self.mbs.SolveStatic(static, updateInitialValues=True)
         omega2, vectors = self.mbs.ComputeODE2Eigenvalues(
             simulationSettings=settings, constrainedCoordinates=fixed, ignoreAlgebraicEquations=True,
             numberOfEigenvalues=n_free)
         rows = [self.coordinate_indices()[name] for name in DOF_NAMES]
         return np.sqrt(np.abs(omega2)) / (2.0 * np.pi), np.asarray(vectors)[rows, :]
 
+    def place_axles_on_rails(self) -> None:
+        """Start the static solve with every axle on its rail, z_axle = z_sleeper + r (each
+        contact at its static approach): from z = 0 a contact over a dip of the rail would be
+        open (no stiffness) and the coach would float (singular Jacobian)."""
+        index = self.coordinate_indices()
+        data = self.mbs.systemData
+        q = np.array(data.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial))
+        for i, contact in enumerate(self.contacts, start=1):
+            q[index[f"axle{i}_z"]] = q[index[f"sleeper{i}_z"]] + float(self.mbs.GetObjectParameter(contact, "offset"))
+        data.SetODE2Coordinates(q, configuration=exu.ConfigurationType.Initial)
+
     # -- track state ----------------------------------------------------------------
     def set_track_state(self, state: dict) -> None:
         """Set per-set parameters: ``state`` maps a key to 4 values (one per set).
 
         Keys: ``contact_offset_m`` [m] (track irregularity), ``<layer>_stiffness_npm`` [N/m]
-        and ``<layer>_mass_kg`` [kg], layer in ``SET_LAYERS``.
+        and ``<layer>_mass_kg`` [kg], layer in ``SET_LAYERS``. A layer change also moves the
+        self-weight preload of that set's springs with it.
         """
         set_param = self.mbs.SetObjectParameter
+        changed = set()
         for key, values in state.items():
             objects, parameter = self._targets[key]
             for item, value in zip(objects, values):
                 set_param(item, parameter, float(value))
+            if key in self._layer_state:
+                self._layer_state[key] = np.asarray(values, dtype=float).copy()
+                layer = key.split("_")[0]
+                # a mass moves its own spring's preload and every one below it; a stiffness its own
+                changed.update(SET_LAYERS[SET_LAYERS.index(layer):] if key.endswith("_mass_kg") else (layer,))
+        if changed:
+            self._set_preload(changed)
 
 
 def exudyn_version() -> str:

@@ -10,38 +10,48 @@ Layout::
       profiles/run_id=<N>/part-0.parquet    track profile of run N on a fixed x grid
       signals/run_id=<N>/part-0.parquet     tidy rows, one per run x axle x sample
 
-Both ``signals/`` and ``profiles/`` are hive-partitioned by ``run_id``; the ``run_id``
-column lives only in the directory name (the hive convention), so any reader with hive
-partitioning (``pandas.read_parquet(root / "signals")``, ``pyarrow.dataset.dataset(...,
-partitioning="hive")``) recovers it.
+Both ``signals/`` and ``profiles/`` are hive-partitioned by ``run_id`` (directories
+``run_id=<N>``), and every part file also holds ``run_id`` as an int64 column, so readers
+that ignore the directory names get it too (pandas and pyarrow: ``partitioning=None``, see
+docs/data-format.md; duckdb, polars and Hugging Face ``datasets`` as they are).
 
 dtypes: signals float32, positions and times float64 (``t_s``, ``x_m``), ``axle`` int16
-(1-based), ``run_id`` int64 on read. Extra (non-schema) channels are allowed: floating
+(1-based), ``run_id`` int64. Extra (non-schema) channels are allowed: floating
 extras are stored as float32, integer/bool/string extras keep their type.
 
 Modules: :mod:`~pipeline.storage.schema` (layout, columns, casting, errors),
-:mod:`~pipeline.storage.writer` (atomic run and runs-table writes; completeness rules),
-:mod:`~pipeline.storage.info` (``meta/info.json``), :mod:`~pipeline.storage.reader`
-(loading complete runs), :mod:`~pipeline.storage.atomic` (temp file + ``os.replace``).
+:mod:`~pipeline.storage.writer` (atomic run and runs-table writes; completeness rules;
+encoding and file metadata), :mod:`~pipeline.storage.info` (``meta/info.json``),
+:mod:`~pipeline.storage.reader` (loading complete runs), :mod:`~pipeline.storage.meta`
+(``meta/splits.json``, ``meta/stats.json``), :mod:`~pipeline.storage.stats` (streamed column
+statistics, bytes per row), :mod:`~pipeline.storage.atomic` (temp file + ``os.replace``).
 """
 
-from pipeline.storage.info import compute_counts, read_info, write_info
+from pipeline.storage.info import compute_counts, read_info, schema_doc, write_info
 from pipeline.storage.lock import DatasetLocked, dataset_lock, is_locked
+from pipeline.storage.meta import read_splits, read_stats, write_json
 from pipeline.storage.reader import check_complete, check_part_file, completed_run_ids, load, load_profiles, load_runs
 from pipeline.storage.schema import (
+    DTYPES,
+    OPTIONAL_PROFILE_COLUMNS,
+    OPTIONAL_SIGNAL_COLUMNS,
     PART_NAME,
     PROFILE_COLUMNS,
     RUN_COLUMNS,
+    RUN_SCALARS,
     SCHEMA_VERSION,
     SIGNAL_COLUMNS,
     DatasetError,
     NotADatasetError,
     SchemaVersionError,
+    column_spec,
     run_paths,
 )
+from pipeline.storage.stats import bytes_per_row, signal_stats
 from pipeline.storage.writer import (
     SignalWriter,
     clean_temp_files,
+    file_metadata,
     remove_run,
     write_run,
     write_run_chunks,
@@ -53,6 +63,11 @@ __all__ = [
     "SIGNAL_COLUMNS",
     "PROFILE_COLUMNS",
     "RUN_COLUMNS",
+    "OPTIONAL_SIGNAL_COLUMNS",
+    "OPTIONAL_PROFILE_COLUMNS",
+    "RUN_SCALARS",
+    "DTYPES",
+    "column_spec",
     "PART_NAME",
     "DatasetError",
     "NotADatasetError",
@@ -76,4 +91,11 @@ __all__ = [
     "dataset_lock",
     "is_locked",
     "DatasetLocked",
+    "file_metadata",
+    "schema_doc",
+    "signal_stats",
+    "bytes_per_row",
+    "write_json",
+    "read_splits",
+    "read_stats",
 ]

@@ -19,20 +19,28 @@ import pyarrow.parquet as pq
 
 from pipeline.storage.atomic import atomic_write
 from pipeline.storage.schema import (
+    CARD_FILE,
+    CONFIG_RELPATH,
     INFO_RELPATH,
+    LOG_RELPATH,
     PART_NAME,
     PROFILE_COLUMNS,
     PROFILES_DIR,
+    PROVENANCE_RELPATH,
+    READABLE_MAJORS,
     RUN_COLUMNS,
     RUNS_FILE,
     SCHEMA_VERSION,
     SIGNAL_COLUMNS,
     SIGNALS_DIR,
+    SPLITS_RELPATH,
+    STATS_RELPATH,
     DatasetError,
     NotADatasetError,
     SchemaVersionError,
     _root,
-    _suffix_unit,
+    documented,
+    dtype_name,
     run_paths,
 )
 
@@ -54,21 +62,16 @@ def _versions() -> dict[str, str | None]:
     }
 
 
-def _arrow_dtype_name(t: pa.DataType) -> str:
-    if pa.types.is_string(t) or pa.types.is_large_string(t):
-        return "string"
-    return str(t)
-
-
-def _schema_doc(
-    spec: Mapping[str, tuple[str, str, str]], found: pa.Schema | None
-) -> list[dict[str, str]]:
-    cols = [{"name": n, "dtype": d, "unit": u, "description": desc} for n, (d, u, desc) in spec.items()]
+def schema_doc(kind: str, fixed: Mapping[str, tuple[str, str, str]], found: pa.Schema | None
+               ) -> list[dict[str, str]]:
+    """``{name, dtype, unit, description}`` of the fixed columns of ``kind`` and of every other
+    column ``found`` in the files (documented by its spec, else marked undocumented)."""
+    cols = [{"name": n, "dtype": d, "unit": u, "description": desc} for n, (d, u, desc) in fixed.items()]
     if found is not None:
         for f in found:
-            if f.name not in spec:
-                cols.append({"name": f.name, "dtype": _arrow_dtype_name(f.type),
-                             "unit": _suffix_unit(f.name), "description": "extra column"})
+            if f.name not in fixed:
+                d, u, desc = documented(kind, f.name, dtype_name(f.type))
+                cols.append({"name": f.name, "dtype": dtype_name(f.type), "unit": u, "description": desc})
     return cols
 
 
@@ -134,12 +137,20 @@ def write_info(
             "signals": f"{SIGNALS_DIR}/run_id=<N>/{PART_NAME}",
             "profiles": f"{PROFILES_DIR}/run_id=<N>/{PART_NAME}",
             "partitioning": "hive",
+            "run_id_in_files": True,
+            "config": CONFIG_RELPATH.as_posix(),
+            "splits": SPLITS_RELPATH.as_posix(),
+            "stats": STATS_RELPATH.as_posix(),
+            "provenance": PROVENANCE_RELPATH.as_posix(),
+            "log": LOG_RELPATH.as_posix(),
+            "card": CARD_FILE,
         },
         "schema": {
-            "signals": _schema_doc(SIGNAL_COLUMNS, _unified_schema(_part_files(r, SIGNALS_DIR, None))),
-            "profiles": _schema_doc(PROFILE_COLUMNS, _unified_schema(_part_files(r, PROFILES_DIR, None))),
-            "runs": _schema_doc(
-                RUN_COLUMNS, pq.read_schema(r / RUNS_FILE) if (r / RUNS_FILE).is_file() else None
+            "signals": schema_doc("signals", SIGNAL_COLUMNS, _unified_schema(_part_files(r, SIGNALS_DIR, None))),
+            "profiles": schema_doc("profiles", PROFILE_COLUMNS,
+                                   _unified_schema(_part_files(r, PROFILES_DIR, None))),
+            "runs": schema_doc(
+                "runs", RUN_COLUMNS, pq.read_schema(r / RUNS_FILE) if (r / RUNS_FILE).is_file() else None
             ),
         },
     }
@@ -157,7 +168,8 @@ def write_info(
 
 
 def read_info(root: str | os.PathLike) -> dict:
-    """Read ``meta/info.json``; raise if absent or if the schema major version differs."""
+    """Read ``meta/info.json``; raise if absent or if the schema major version is not one this
+    code reads (:data:`~pipeline.storage.schema.READABLE_MAJORS`)."""
     r = _root(root)
     path = r / INFO_RELPATH
     if not path.is_file():
@@ -170,9 +182,9 @@ def read_info(root: str | os.PathLike) -> dict:
     if not isinstance(version, str) or not version:
         raise SchemaVersionError(f"{path} has no schema_version (expected {SCHEMA_VERSION})")
     major = version.split(".")[0]
-    if major != SCHEMA_VERSION.split(".")[0]:
+    if major not in READABLE_MAJORS:
         raise SchemaVersionError(
             f"{path}: dataset schema_version {version} is incompatible with this code's "
-            f"{SCHEMA_VERSION} (major versions differ)"
+            f"{SCHEMA_VERSION} (it reads major versions {', '.join(READABLE_MAJORS)})"
         )
     return info

@@ -58,13 +58,22 @@ def completed_run_ids(root: str | os.PathLike) -> set[int]:
 
 
 def load_runs(root: str | os.PathLike) -> pd.DataFrame:
-    """Read ``runs.parquet`` (schema version checked), sorted by run_id."""
+    """Read ``runs.parquet`` (schema version checked), sorted by run_id. Integer columns
+    with missing values (a count a failed run lacks) are pandas' nullable ``Int64``; the
+    others keep their NumPy dtype."""
     r = _root(root)
     read_info(r)
     path = r / RUNS_FILE
     if not path.is_file():
         raise FileNotFoundError(f"dataset {r} has no {RUNS_FILE}")
-    return pq.read_table(path).to_pandas().sort_values("run_id", ignore_index=True)
+    table = pq.read_table(path)
+    df = table.to_pandas()
+    for name in table.column_names:
+        col = table[name]
+        if pa.types.is_integer(col.type) and col.null_count:
+            df[name] = pd.array(col.to_pylist(), dtype=f"{'U' if pa.types.is_unsigned_integer(col.type) else ''}"
+                                                      f"Int{col.type.bit_width}")
+    return df.sort_values("run_id", ignore_index=True)
 
 
 _PARTITIONING = ds.partitioning(pa.schema([("run_id", pa.int64())]), flavor="hive")
@@ -159,11 +168,14 @@ def _load(
     file_schema = _unified_schema(files)
     if file_schema is None:  # nothing to read: empty frame with the canonical schema
         schema = _empty_table(spec).schema
-    else:
+    elif "run_id" in file_schema.names:
+        schema = file_schema
+    else:  # schema 1.x files: run_id only in the directory name
         schema = file_schema.append(pa.field("run_id", pa.int64()))
     available = schema.names
+    keys = [k for k in sort_keys if k in available]
     if columns is None:
-        wanted = ["run_id"] + [c for c in available if c != "run_id"]
+        wanted = keys + [c for c in available if c not in keys]
     else:
         if isinstance(columns, str):
             columns = [columns]
@@ -173,8 +185,8 @@ def _load(
             raise ValueError(
                 f"column(s) {unknown} not in {kind} of {r}; available: {sorted(available)}"
             )
-        wanted = ["run_id"] + [c for c in dict.fromkeys(columns) if c != "run_id"]
-    read_cols = wanted + [k for k in sort_keys if k not in wanted and k in available]
+        wanted = keys + [c for c in dict.fromkeys(columns) if c not in keys]
+    read_cols = wanted
 
     if file_schema is None:
         table = _empty_table(spec).select(read_cols)
@@ -187,7 +199,6 @@ def _load(
         if filter_expr is not None:
             expr = filter_expr if expr is None else expr & filter_expr
         table = dataset.to_table(columns=read_cols, filter=expr)
-    keys = [k for k in sort_keys if k in read_cols]
     if table.num_rows:
         table = table.sort_by([(k, "ascending") for k in keys])
     return table.select(wanted).to_pandas()
@@ -203,8 +214,9 @@ def load(
     """Signals of complete runs as one tidy DataFrame, sorted by run_id, axle, t_s.
 
     ``run_ids`` selects partitions (only those files are opened; unknown/incomplete ids
-    raise), ``axles`` is pushed down as a row filter, ``columns`` is a projection (``run_id``
-    is always included, first, as int64). The schema version is checked via :func:`read_info`.
+    raise), ``axles`` is pushed down as a row filter, ``columns`` is a projection that always
+    keeps the key columns ``run_id`` (int64), ``axle`` and ``t_s``, first and in that order.
+    The schema version is checked via :func:`read_info`.
     A dataset that is being written or did not finish is refused (``allow_incomplete``: warn
     and read its finished runs).
     """
@@ -221,5 +233,6 @@ def load_profiles(
     columns: Iterable[str] | None = None,
     allow_incomplete: bool = False,
 ) -> pd.DataFrame:
-    """Profiles of complete runs, sorted by run_id, x_m (same selection rules as :func:`load`)."""
+    """Profiles of complete runs, sorted by run_id, x_m (same selection rules as :func:`load`;
+    the key columns kept by a projection are ``run_id`` and ``x_m``)."""
     return _load(root, PROFILES_DIR, PROFILE_COLUMNS, ["run_id", "x_m"], run_ids, columns, None, allow_incomplete)

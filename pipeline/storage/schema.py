@@ -1,11 +1,18 @@
 """Dataset schema: file layout, columns (dtype, unit, description), casting, errors.
 
 Column names carry their unit as a suffix (``x_m``, ``acc_ms2``); see ``docs/data-format.md``.
+Every dtype is one of :data:`DTYPES`, a vocabulary shared by the Parquet files (Arrow
+types), ``meta/info.json``, the dataset card's ``features`` (Hugging Face ``Value`` names)
+and the docs. Every column of every table has a spec ``(dtype, unit, description)``: the
+fixed columns (required), the optional documented ones, and for ``runs.parquet`` the
+sampled scalars by name pattern (:data:`RUN_SCALARS`, ``<i>`` = a slot number); the spec
+is written into each Parquet field's metadata (``unit``, ``description``).
 """
 
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -15,23 +22,47 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
 
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "2.0"
+#: majors this code reads: 1.x files lack the ``run_id`` column (taken from the directory name)
+READABLE_MAJORS = ("1", "2")
 PART_NAME = "part-0.parquet"
 INFO_RELPATH = Path("meta") / "info.json"
+#: the other meta files: the data-deciding config (one copy; info.json["config"] is the same
+#: dict), the train/validation/test split by run, signal column statistics, provenance, the
+#: generation log, and the dataset card read by Hugging Face ``datasets``
+CONFIG_RELPATH = Path("meta") / "config.json"
+SPLITS_RELPATH = Path("meta") / "splits.json"
+STATS_RELPATH = Path("meta") / "stats.json"
+PROVENANCE_RELPATH = Path("meta") / "provenance.json"
+LOG_RELPATH = Path("meta") / "generation.log"
+CARD_FILE = "README.md"
 RUNS_FILE = "runs.parquet"
 SIGNALS_DIR = "signals"
 PROFILES_DIR = "profiles"
 
-# name -> (dtype, unit, description). ``run_id`` is the hive partition key: it is encoded in
-# the directory name ``run_id=<N>`` and not stored inside the files; readers get int64.
+#: file (schema) metadata keys of every Parquet file of a dataset
+META_TABLE, META_SCHEMA_VERSION, META_DATASET, META_RUN_ID, META_SEED = (
+    b"table", b"schema_version", b"dataset", b"run_id", b"seed")
+#: field metadata keys of every column
+META_UNIT, META_DESCRIPTION = b"unit", b"description"
+
+#: the dtype vocabulary (Arrow type names, which are also Hugging Face ``Value`` dtypes)
+DTYPES: dict[str, pa.DataType] = {
+    "bool": pa.bool_(), "int16": pa.int16(), "int32": pa.int32(), "int64": pa.int64(),
+    "float32": pa.float32(), "float64": pa.float64(), "string": pa.string(),
+}
+
+# name -> (dtype, unit, description). ``run_id`` is stored in every file (int64) and is also
+# the hive directory ``run_id=<N>``; the writers fill it in.
 SIGNAL_COLUMNS: dict[str, tuple[str, str, str]] = {
-    "run_id": ("int64", "-", "run index (hive partition key, directory run_id=<N>)"),
+    "run_id": ("int64", "-", "run index; stored in the file and as the hive directory run_id=<N>"),
     "axle": ("int16", "-", "axle number, 1-based"),
     "t_s": ("float64", "s", "time"),
     "x_m": ("float64", "m", "axle position along the track"),
     "acc_ms2": ("float32", "m/s^2", "axle vertical acceleration as measured"),
     "f1_hz": ("float32", "Hz", "ground truth: modeling-solution subgrade frequency at x_m"),
-    "fsim_hz": ("float32", "Hz", "ground truth: standstill-MBS subgrade-mode frequency at x_m"),
+    "fsim_hz": ("float32", "Hz", "ground truth: standstill-MBS subgrade-mode frequency at x_m; "
+                "NaN where the mode is not identifiable (profile mode_flag 'unidentified')"),
     "h_su_m": ("float32", "m", "local subgrade height"),
     "rho_su_kgm3": ("float32", "kg/m^3", "local subgrade density"),
     "e_su_pa": ("float32", "Pa", "local subgrade Young's modulus"),
@@ -40,7 +71,7 @@ SIGNAL_COLUMNS: dict[str, tuple[str, str, str]] = {
 }
 
 PROFILE_COLUMNS: dict[str, tuple[str, str, str]] = {
-    "run_id": ("int64", "-", "run index (hive partition key, directory run_id=<N>)"),
+    "run_id": ("int64", "-", "run index; stored in the file and as the hive directory run_id=<N>"),
     "x_m": ("float64", "m", "position along the track (fixed grid)"),
     "h_su_m": ("float32", "m", "subgrade height"),
     "rho_su_kgm3": ("float32", "kg/m^3", "subgrade density"),
@@ -65,8 +96,119 @@ RUN_COLUMNS: dict[str, tuple[str, str, str]] = {
     "wall_s": ("float64", "s", "wall-clock time of the run"),
     "speed_ms": ("float64", "m/s", "train speed"),
     "length_m": ("float64", "m", "track length"),
+    "n_liftoff_events": ("int64", "-", "wheel lift-offs on the track (contact force 0 after contact), all axles"),
+    "liftoff_time_s": ("float64", "s", "time in the air on the track, summed over the axles"),
+    "min_contact_force_n": ("float64", "N", "smallest wheel/rail contact force of any axle on the track (0: lift-off)"),
+    "excitation_max_hz": ("float64", "Hz", "highest frequency the irregularity excites: speed / wavelength_min_m"),
+    "n_unexcited_points": ("int64", "-", "profile points whose f_sim is at or above excitation_max_hz"),
+    "observable_fraction": ("float64", "-", "share of profile points whose f1 label is observable (label_observable)"),
+    "sensor": ("string", "-", "sensor chain of the acceleration channels (sensor.name: ideal, axlebox)"),
+    "rail_characteristic_length_m": ("float64", "m", "rail load-spreading length L = (4 E I / k)^(1/4) of the defects"),
 }
 _RUN_STATUSES = ("ok", "failed")
+
+# Optional documented columns: written when the producer provides them (not required).
+OPTIONAL_SIGNAL_COLUMNS: dict[str, tuple[str, str, str]] = {
+    "contact_force_n": ("float32", "N", "wheel/rail contact force of this axle, compressive positive"),
+    "acc_bogie_ms2": ("float32", "m/s^2", "bogie-frame vertical acceleration above this axle, through the sensor chain"),
+    "acc_bogie_centre_ms2": ("float32", "m/s^2", "vertical acceleration of the centre of this axle's bogie, through the "
+                             "sensor chain"),
+    "acc_car_body_ms2": ("float32", "m/s^2", "car-body vertical acceleration above this axle's bogie centre, through "
+                         "the sensor chain"),
+    "label_observable": ("bool", "-", "true where the f1 label is observable from the MBS at x_m (both neighbouring "
+                         "profile points observable)"),
+}
+OPTIONAL_PROFILE_COLUMNS: dict[str, tuple[str, str, str]] = {
+    "mode_mac": ("float32", "-", "mass-weighted modal assurance of the chosen subgrade mode against the in-phase "
+                 "shape (0-1)"),
+    "mode_flag": ("string", "-", "'' (clean), 'local_resonance' (> 10 % of the mode's kinetic energy in car body "
+                  "and bogies) or 'unidentified' (best MAC below 0.6, fsim_hz NaN)"),
+    "label_observable": ("bool", "-", "true where the f1 label is observable from the MBS: a subgrade mode, "
+                         "1/1.25 <= f1/f_sim <= 1.25 (sim.observable_ratio_max), f_sim below excitation_max_hz"),
+}
+
+_SLOT = "<i>"  # a slot number 1, 2, ... in a RUN_SCALARS name pattern
+_SECTION = "piecewise section {i}"
+_SPOT = "soft spot {i}"
+#: runs.parquet columns besides RUN_COLUMNS: the run record's scalars (docs/data-format.md groups
+#: them). Counts are int64; a value a run lacks (a slot beyond its drawn count, a failed run)
+#: is null. Names with ``<i>`` match any slot number.
+RUN_SCALARS: dict[str, tuple[str, str, str]] = {
+    # run conditions and summary
+    "worker": ("string", "-", "process that ran the run: <host>:<pid>, prefixed dask:<address>/ or ray:<id>/ "
+               "on a cluster"),
+    "speed_kmh": ("float64", "km/h", "train speed of the run (uniform in sim.speed_kmh +- sim.speed_spread_kmh)"),
+    "payload_kg": ("float64", "kg", "passenger payload on the car body (uniform in sim.payload_kg)"),
+    "car_body_mass_kg": ("float64", "kg", "car-body mass including the payload"),
+    "diameter_method": ("string", "-", "element diameter method: eq7, chain or mbs"),
+    "step_s": ("float64", "s", "integration time step used"),
+    "irregularity_spectrum": ("string", "-", "german_low, german_high, fra or none"),
+    "z_irr_rms_m": ("float64", "m", "RMS of the synthesized irregularity over the whole passage"),
+    "f1_min_hz": ("float64", "Hz", "smallest f1 over the profile grid"),
+    "f1_max_hz": ("float64", "Hz", "largest f1 over the profile grid"),
+    "fsim_min_hz": ("float64", "Hz", "smallest f_sim over the profile grid (NaN points ignored)"),
+    "fsim_max_hz": ("float64", "Hz", "largest f_sim over the profile grid (NaN points ignored)"),
+    "n_local_resonance_points": ("int64", "-", "profile grid points flagged local_resonance"),
+    "n_samples": ("int64", "-", "signal rows of the run (all axles); null if the run did not complete"),
+    # profile scalars, every kind
+    "profile_length_m": ("float64", "m", "profile length (= length_m)"),
+    "profile_dx_m": ("float64", "m", "actual grid spacing of profiles/"),
+    "poisson_ratio": ("float64", "-", "Poisson's ratio used (infrastructure.poisson_ratio)"),
+    "f1_clipped_fraction": ("float64", "-", "share of grid points where E was clipped to keep f1 within "
+                            "profile.f1_limits_hz"),
+    "profile_e_su_pa_min": ("float64", "Pa", "smallest E over the final profile"),
+    "profile_e_su_pa_max": ("float64", "Pa", "largest E over the final profile"),
+    "profile_f1_hz_min": ("float64", "Hz", "smallest f1 over the final profile"),
+    "profile_f1_hz_max": ("float64", "Hz", "largest f1 over the final profile"),
+    "profile_f1_hz_mean": ("float64", "Hz", "mean f1 over the final profile"),
+    # base soil (kinds without piecewise sections)
+    "base_e_su_pa": ("float64", "Pa", "base soil: Young's modulus drawn for the run"),
+    "base_c_p_ms": ("float64", "m/s", "base soil: P-wave velocity"),
+    "base_h_su_m": ("float64", "m", "base soil: subgrade height"),
+    "base_rho_su_kgm3": ("float64", "kg/m^3", "base soil: subgrade density"),
+    "base_f1_hz": ("float64", "Hz", "base soil: f1, inside profile.f1_band_hz"),
+    # piecewise sections, one group per slot i = 1 .. n_sections.max (null beyond the drawn count)
+    "n_sections": ("int64", "-", "number of piecewise sections drawn"),
+    f"section_{_SLOT}_e_su_pa": ("float64", "Pa", f"Young's modulus of {_SECTION}"),
+    f"section_{_SLOT}_c_p_ms": ("float64", "m/s", f"P-wave velocity of {_SECTION}"),
+    f"section_{_SLOT}_h_su_m": ("float64", "m", f"subgrade height of {_SECTION}"),
+    f"section_{_SLOT}_rho_su_kgm3": ("float64", "kg/m^3", f"subgrade density of {_SECTION}"),
+    f"section_{_SLOT}_f1_hz": ("float64", "Hz", f"f1 of {_SECTION}, inside profile.f1_band_hz"),
+    f"section_{_SLOT}_start_m": ("float64", "m", f"start of {_SECTION} (centre of the ramp into it); 0 for section 1"),
+    f"section_{_SLOT}_transition_length_m": ("float64", "m", f"length of the raised-cosine ramp into {_SECTION} "
+                                              "(sections 2 and up)"),
+    # random field
+    "random_field_cov": ("float64", "-", "coefficient of variation of the log-normal factor on E"),
+    "random_field_correlation_length_m": ("float64", "m", "correlation length of the random field (1/e)"),
+    "random_field_log_mean": ("float64", "-", "mu of ln F = mu + sigma g"),
+    "random_field_log_std": ("float64", "-", "sigma of ln F = mu + sigma g, sqrt(ln(1 + cov^2))"),
+    # soft spots, one group per slot i = 1 .. count.max (null beyond the drawn count)
+    "n_soft_spots": ("int64", "-", "number of soft spots drawn"),
+    f"soft_spot_{_SLOT}_x_m": ("float64", "m", f"centre of {_SPOT}"),
+    f"soft_spot_{_SLOT}_length_m": ("float64", "m", f"total length of {_SPOT}, tapers included"),
+    f"soft_spot_{_SLOT}_depth": ("float64", "-", f"fraction of E lost at the centre of {_SPOT}"),
+    f"soft_spot_{_SLOT}_plateau_fraction": ("float64", "-", f"share of the length of {_SPOT} at full depth"),
+    "soft_spot_depth": ("float64", "-", "largest soft-spot depth of the run (0 if there is no spot)"),
+    # stiff structure
+    "structure_start_m": ("float64", "m", "start of the structure proper (full stiffness)"),
+    "structure_length_m": ("float64", "m", "length of the structure proper"),
+    "structure_approach_length_m": ("float64", "m", "length of each raised-cosine approach zone"),
+    "structure_e_su_pa": ("float64", "Pa", "Young's modulus over the structure"),
+    "structure_e_factor": ("float64", "-", "structure E / soil E at the structure's centre"),
+    "structure_h_su_m": ("float64", "m", "layer height over the structure"),
+    "structure_rho_su_kgm3": ("float64", "kg/m^3", "density over the structure"),
+    "structure_f1_hz": ("float64", "Hz", "f1 over the structure, c_p(E, rho) / (4 h)"),
+    # nuisance
+    "n_fouled_zones": ("int64", "-", "fouled-ballast zones drawn"),
+    "fouled_k_ba_factor_mean": ("float64", "-", "mean k_ba factor of the fouled zones (null if none)"),
+    "fouled_length_m_total": ("float64", "m", "total length of the fouled zones"),
+    "n_hanging_groups": ("int64", "-", "groups of hanging sleepers drawn"),
+    "n_hanging_sleepers": ("int64", "-", "hanging sleepers in total"),
+    "hanging_k_sl_factor_min": ("float64", "-", "smallest k_sl factor of the hanging groups (null if none)"),
+}
+_RUN_PATTERNS = [(re.compile("^" + re.escape(name).replace(re.escape(_SLOT), r"([1-9][0-9]*)") + "$"), spec)
+                 for name, spec in RUN_SCALARS.items() if _SLOT in name]
+UNDOCUMENTED = "undocumented column (unit from the name suffix)"
 
 # unit by name suffix (docs/data-format.md: names carry their unit as a suffix), for extra columns
 _SUFFIX_UNITS = {
@@ -80,6 +222,57 @@ def _suffix_unit(name: str) -> str:
         if name.endswith(suffix):
             return unit
     return "-"
+
+
+_SPECS = {
+    "signals": (SIGNAL_COLUMNS, OPTIONAL_SIGNAL_COLUMNS),
+    "profiles": (PROFILE_COLUMNS, OPTIONAL_PROFILE_COLUMNS),
+    "runs": (RUN_COLUMNS, RUN_SCALARS),
+}
+
+
+def column_spec(table: str, name: str) -> tuple[str, str, str] | None:
+    """``(dtype, unit, description)`` of a column of ``signals``, ``profiles`` or ``runs``;
+    None for an undocumented column. Run scalars match their ``<i>`` patterns (the slot
+    number replaces ``{i}`` in the description)."""
+    fixed, optional = _SPECS[table]
+    spec = fixed.get(name) or optional.get(name)
+    if spec is not None or table != "runs":
+        return spec
+    for pattern, (dtype, unit, desc) in _RUN_PATTERNS:
+        found = pattern.match(name)
+        if found:
+            return dtype, unit, desc.replace("{i}", found.group(1))
+    return None
+
+
+def documented(table: str, name: str, dtype: str) -> tuple[str, str, str]:
+    """The spec of a column, or for an undocumented one its dtype, suffix unit and
+    :data:`UNDOCUMENTED`."""
+    return column_spec(table, name) or (dtype, _suffix_unit(name), UNDOCUMENTED)
+
+
+def dtype_name(t: pa.DataType) -> str:
+    """The vocabulary name of an Arrow type (``large_string`` is ``string``)."""
+    if pa.types.is_string(t) or pa.types.is_large_string(t):
+        return "string"
+    if pa.types.is_dictionary(t):
+        return dtype_name(t.value_type)
+    for name, typ in DTYPES.items():
+        if t == typ:
+            return name
+    return str(t)
+
+
+def with_field_metadata(table: pa.Table, kind: str, file_metadata: Mapping[bytes, bytes] | None = None) -> pa.Table:
+    """``table`` with ``unit`` and ``description`` on every field and ``file_metadata`` (plus
+    ``table`` and ``schema_version``) as schema metadata."""
+    fields = []
+    for f in table.schema:
+        _, unit, desc = documented(kind, f.name, dtype_name(f.type))
+        fields.append(f.with_metadata({META_UNIT: unit.encode(), META_DESCRIPTION: desc.encode()}))
+    meta = {META_TABLE: kind.encode(), META_SCHEMA_VERSION: SCHEMA_VERSION.encode(), **(file_metadata or {})}
+    return pa.Table.from_arrays(table.columns, schema=pa.schema(fields, metadata=meta))
 
 
 class DatasetError(ValueError):
@@ -182,9 +375,14 @@ def _to_table(
     spec: Mapping[str, tuple[str, str, str]],
     run_id: int,
     what: str,
+    optional: Mapping[str, tuple[str, str, str]] | None = None,
 ) -> pa.Table:
-    """Validate and cast one run's columns to the schema; the partition key is dropped."""
+    """Validate and cast one run's columns to the schema: ``run_id`` first (int64, filled in;
+    a given ``run_id`` column must agree), then the required columns of ``spec``, then the
+    others in their order (``optional`` documented ones cast to their dtype, floating extras
+    to float32)."""
     cols = _columns_of(data, what)
+    optional = optional or {}
     if "run_id" in cols:
         rid = _to_numpy(cols.pop("run_id"))
         if rid.size and not np.all(rid == run_id):
@@ -205,11 +403,18 @@ def _to_table(
         if not isinstance(name, str) or not name:
             raise ValueError(f"{what}: invalid column name {name!r}")
         names.append(name)
-        arrays.append(_cast_extra(name, values, what))
+        if name in optional and optional[name][0] != "string":
+            arrays.append(_cast_column(name, values, optional[name][0], what))
+        elif name in optional:
+            arrays.append(_cast_extra(name, values, what).cast(pa.string()))
+        else:
+            arrays.append(_cast_extra(name, values, what))
     lengths = {n: len(a) for n, a in zip(names, arrays)}
     if len(set(lengths.values())) > 1:
         raise ValueError(f"{what}: columns have different lengths: {lengths}")
-    table = pa.Table.from_arrays(arrays, names=names)
+    n_rows = len(arrays[0]) if arrays else 0
+    table = pa.Table.from_arrays([pa.array(np.full(n_rows, run_id, dtype=np.int64)), *arrays],
+                                 names=["run_id", *names])
     if "axle" in spec and table.num_rows:
         if pc.min(table["axle"]).as_py() < 1:
             raise ValueError(f"{what}: column 'axle' is 1-based, got values < 1")

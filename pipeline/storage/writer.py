@@ -15,14 +15,24 @@ Completeness and atomicity
   and :func:`load` / :func:`load_profiles` only ever read complete runs.
 * A run's signals are one file; chunked writing (:func:`write_run_chunks`) appends row
   groups to the *temporary* file, so a reader never sees part of a run.
+
+Encoding (lossless): zstd (level :data:`ZSTD_LEVEL`); float columns BYTE_STREAM_SPLIT,
+integer and string columns dictionary + RLE (``run_id``, ``axle``, flags); row groups of up
+to :data:`ROW_GROUP_ROWS` rows (one row group per run file up to that size: the signal
+writer buffers chunks until then, keeping their order). Every file carries ``run_id`` as a
+column, ``unit`` and ``description`` in each field's metadata and the table name, schema
+version, run id, and (from :func:`file_metadata`) the dataset name and the run's seed in
+its schema metadata.
 """
 
 from __future__ import annotations
 
+import contextvars
 import math
 import os
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +43,10 @@ import pyarrow.parquet as pq
 
 from pipeline.storage.atomic import AtomicFile, atomic_write
 from pipeline.storage.schema import (
+    DTYPES,
+    META_RUN_ID,
+    OPTIONAL_PROFILE_COLUMNS,
+    OPTIONAL_SIGNAL_COLUMNS,
     PROFILE_COLUMNS,
     RUN_COLUMNS,
     RUNS_FILE,
@@ -41,14 +55,55 @@ from pipeline.storage.schema import (
     _check_run_id,
     _root,
     _to_table,
+    column_spec,
     run_paths,
+    with_field_metadata,
 )
 
 _COMPRESSION = "zstd"
+#: zstd's own default: 2 % larger files than level 9 at a third of its write time
+ZSTD_LEVEL = 3
+#: rows per row group (~1M): one per run file up to this size; bounds the writer's buffer
+ROW_GROUP_ROWS = 1 << 20
+
+_FILE_METADATA: contextvars.ContextVar[dict[bytes, bytes]] = contextvars.ContextVar("file_metadata", default={})
+
+
+@contextmanager
+def file_metadata(**values: Any) -> Iterator[None]:
+    """Within the block, every file written in this thread (or task) carries ``values`` in its
+    schema metadata (``dataset=<name>``, ``seed=<run seed>``, ...; nested blocks add to the
+    outer ones). The generator sets it around each run, in the process that writes it."""
+    merged = {**_FILE_METADATA.get(), **{k.encode(): str(v).encode() for k, v in values.items() if v is not None}}
+    token = _FILE_METADATA.set(merged)
+    try:
+        yield
+    finally:
+        _FILE_METADATA.reset(token)
+
+
+def _file_metadata(run_id: int | None = None, **values: Any) -> dict[bytes, bytes]:
+    meta = dict(_FILE_METADATA.get())
+    if run_id is not None:
+        meta[META_RUN_ID] = str(run_id).encode()
+    meta.update({k.encode(): str(v).encode() for k, v in values.items() if v is not None})
+    return meta
+
+
+def parquet_options(schema: pa.Schema) -> dict[str, Any]:
+    """Writer options of every dataset file (see the module docstring)."""
+    floats = [f.name for f in schema if pa.types.is_floating(f.type)]
+    return {
+        "compression": _COMPRESSION,
+        "compression_level": ZSTD_LEVEL,
+        "use_dictionary": [f.name for f in schema if f.name not in floats],
+        "use_byte_stream_split": floats,
+    }
 
 
 def _write_parquet(path: Path, table: pa.Table) -> None:
-    pq.write_table(table, path, compression=_COMPRESSION)
+    pq.write_table(table, path, row_group_size=max(1, min(table.num_rows, ROW_GROUP_ROWS)),
+                   **parquet_options(table.schema))
 
 
 def _invalidate(root: Path, run_id: int) -> None:
@@ -73,8 +128,11 @@ def write_run(
     """
     r = _root(root)
     rid = _check_run_id(run_id)
-    sig_table = _to_table(signals, SIGNAL_COLUMNS, rid, "signals")
-    prof_table = _to_table(profile, PROFILE_COLUMNS, rid, "profile")
+    meta = _file_metadata(rid)
+    sig_table = with_field_metadata(_to_table(signals, SIGNAL_COLUMNS, rid, "signals", OPTIONAL_SIGNAL_COLUMNS),
+                                    "signals", meta)
+    prof_table = with_field_metadata(_to_table(profile, PROFILE_COLUMNS, rid, "profile", OPTIONAL_PROFILE_COLUMNS),
+                                     "profiles", meta)
     _invalidate(r, rid)
     paths = run_paths(r, rid)
     atomic_write(paths["profile"], lambda p: _write_parquet(p, prof_table))
@@ -82,18 +140,26 @@ def write_run(
 
 
 class SignalWriter:
-    """Push-style writer of one run's signals in chunks (one row group each).
+    """Push-style writer of one run's signals in chunks.
 
     ``with SignalWriter(root, run_id, profile) as w: w.write(chunk)`` writes the profile
-    first, then every chunk into one temporary file that is renamed into place when the
-    ``with`` block ends without error, so the run appears complete or not at all; only one
-    chunk is held in memory at a time. Every chunk must have the same columns.
+    first, then the chunks into one temporary file that is renamed into place when the
+    ``with`` block ends without error, so the run appears complete or not at all. Chunks
+    are buffered (in their order) into row groups of up to :data:`ROW_GROUP_ROWS` rows (a
+    chunk that would overfill the buffer flushes it first), so at most that many rows (or
+    one bigger chunk) are held in memory. Every chunk must have the same columns.
     """
 
     def __init__(self, root: str | os.PathLike, run_id: int, profile: pd.DataFrame | Mapping[str, np.ndarray]):
         self.root, self.run_id = _root(root), _check_run_id(run_id)
-        self._profile = _to_table(profile, PROFILE_COLUMNS, self.run_id, "profile")
+        self._meta = _file_metadata(self.run_id)
+        self._profile = with_field_metadata(
+            _to_table(profile, PROFILE_COLUMNS, self.run_id, "profile", OPTIONAL_PROFILE_COLUMNS), "profiles",
+            self._meta)
         self._writer: pq.ParquetWriter | None = None
+        self._schema: pa.Schema | None = None
+        self._buffer: list[pa.Table] = []
+        self._buffered = 0
         self.n_rows = 0
 
     def __enter__(self) -> "SignalWriter":
@@ -105,24 +171,50 @@ class SignalWriter:
         return self
 
     def write(self, chunk: pd.DataFrame | Mapping[str, np.ndarray]) -> None:
-        table = _to_table(chunk, SIGNAL_COLUMNS, self.run_id, f"signals chunk at row {self.n_rows}")
-        if self._writer is None:
-            self._writer = pq.ParquetWriter(self._path, table.schema, compression=_COMPRESSION)
-        elif not table.schema.equals(self._writer.schema):
+        table = _to_table(chunk, SIGNAL_COLUMNS, self.run_id, f"signals chunk at row {self.n_rows}",
+                          OPTIONAL_SIGNAL_COLUMNS)
+        if self._schema is None:
+            self._schema = table.schema
+        elif not table.schema.equals(self._schema):
             raise ValueError(f"signals chunk at row {self.n_rows}: columns/dtypes {table.schema.names} differ "
-                             f"from the first chunk's {self._writer.schema.names}")
-        self._writer.write_table(table)
+                             f"from the first chunk's {self._schema.names}")
+        if self._buffered and self._buffered + table.num_rows > ROW_GROUP_ROWS:
+            self._flush()
+        self._buffer.append(table)
+        self._buffered += table.num_rows
         self.n_rows += table.num_rows
+
+    def _flush(self) -> None:
+        if not self._buffer:
+            return
+        table = with_field_metadata(pa.concat_tables(self._buffer), "signals", self._meta)
+        self._buffer, self._buffered = [], 0
+        if self._writer is None:
+            self._writer = pq.ParquetWriter(self._path, table.schema, **parquet_options(table.schema))
+        self._writer.write_table(table, row_group_size=max(1, min(table.num_rows, ROW_GROUP_ROWS)))
 
     def __exit__(self, exc_type, exc, tb) -> bool:
         try:
+            if exc_type is None:
+                self._flush()
+                if self._writer is None:  # no chunks: an empty run with the canonical schema
+                    empty = _to_table(_empty_columns(SIGNAL_COLUMNS), SIGNAL_COLUMNS, self.run_id, "signals")
+                    _write_parquet(self._path, with_field_metadata(empty, "signals", self._meta))
             if self._writer is not None:
                 self._writer.close()
-            elif exc_type is None:  # no chunks: an empty run with the canonical schema
-                _write_parquet(self._path, _to_table(_empty_columns(SIGNAL_COLUMNS), SIGNAL_COLUMNS,
-                                                     self.run_id, "signals"))
-        finally:
-            self._file.__exit__(exc_type, exc, tb)
+        except BaseException as err:  # a failed last write or footer: the file is not renamed into place
+            self._buffer = []
+            if self._writer is not None:
+                try:
+                    self._writer.close()
+                except Exception:  # noqa: BLE001 - the file is discarded anyway
+                    pass
+            self._file.__exit__(type(err), err, err.__traceback__)
+            if exc_type is None:
+                raise
+            return False  # the block's own error goes on
+        self._buffer = []
+        self._file.__exit__(exc_type, exc, tb)
         return False
 
 
@@ -217,26 +309,31 @@ def write_runs_table(root: str | os.PathLike, records: list[Mapping[str, Any]]) 
                 if not isinstance(k, str) or not k:
                     raise ValueError(f"runs records: invalid column name {k!r}")
                 names.append(k)
-    fixed_types = {
-        "run_id": pa.int64(), "seed": pa.int64(), "status": pa.string(), "error": pa.string(),
-        "wall_s": pa.float64(), "speed_ms": pa.float64(), "length_m": pa.float64(),
-    }
-    arrays = []
-    for name in names:
-        values = [_scalar(rec.get(name)) for rec in recs]
-        typ = fixed_types.get(name)
-        try:
-            if name == "seed" and typ is not None:
-                try:
-                    arr = pa.array(values, type=pa.int64())
-                except (OverflowError, pa.ArrowInvalid):
-                    arr = pa.array(values, type=pa.uint64())
-            else:
-                arr = pa.array(values, type=typ)
-        except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError, TypeError) as exc:
-            raise ValueError(f"runs records: column {name!r} cannot be stored: {exc}") from exc
-        if pa.types.is_null(arr.type):  # all missing: store as float64 NaN
-            arr = pa.array(values, type=pa.float64())
-        arrays.append(arr)
-    table = pa.Table.from_arrays(arrays, names=names)
+    arrays = [_run_column(name, [_scalar(rec.get(name)) for rec in recs]) for name in names]
+    table = with_field_metadata(pa.Table.from_arrays(arrays, names=names), "runs", _file_metadata())
     atomic_write(r / RUNS_FILE, lambda p: _write_parquet(p, table))
+
+
+def _run_column(name: str, values: list[Any]) -> pa.Array:
+    """One runs.parquet column: the dtype of its spec (RUN_COLUMNS, RUN_SCALARS), else inferred;
+    missing values are null. ``seed`` falls back to uint64 for seeds beyond int64."""
+    spec = column_spec("runs", name)
+    typ = DTYPES[spec[0]] if spec is not None and spec[0] in DTYPES else None
+    try:
+        if typ is not None and pa.types.is_integer(typ):
+            bad = [v for v in values if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                                                          or not float(v).is_integer())]
+            if bad:
+                raise ValueError(f"a count/integer column holds non-integral values {bad[:3]}")
+            values = [None if v is None else int(v) for v in values]
+            if name == "seed":
+                try:
+                    return pa.array(values, type=pa.int64())
+                except (OverflowError, pa.ArrowInvalid):
+                    return pa.array(values, type=pa.uint64())
+        arr = pa.array(values, type=typ)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError, TypeError, ValueError) as exc:
+        raise ValueError(f"runs records: column {name!r} cannot be stored: {exc}") from exc
+    if pa.types.is_null(arr.type):  # all missing: store as float64 NaN
+        arr = pa.array(values, type=pa.float64())
+    return arr

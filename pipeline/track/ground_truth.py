@@ -19,6 +19,10 @@ from pipeline.track.profiles import SupportProfile
 
 #: columns interpolated at the axle positions for the signals table
 GROUND_TRUTH_COLUMNS = ("f1_hz", "fsim_hz", "h_su_m", "rho_su_kgm3", "e_su_pa", "c_p_ms", "k_su_npm")
+#: true where the f1 label is observable from the MBS (see :func:`label_observable`)
+OBSERVABLE_COLUMN = "label_observable"
+#: default largest f1 / f_sim (and smallest: its inverse) at which f1 counts as observable
+OBSERVABLE_RATIO_MAX = 1.25
 
 
 @dataclass(frozen=True)
@@ -36,14 +40,39 @@ class Track:
         return {name: np.interp(x_m, self.x_m, self.columns[name]) for name in names}
 
 
+def label_observable(columns: dict, ratio_max: float = OBSERVABLE_RATIO_MAX,
+                     excitation_hz: float = np.inf) -> np.ndarray:
+    """Where the subgrade frequency label f1 is something the simulated axle can show (bool).
+
+    False where the MBS has no subgrade mode to show (``fsim_hz`` NaN, ``mode_flag``
+    ``unidentified`` or ``no_geometry``), where that mode is not f1 (f1 / f_sim above
+    ``ratio_max`` or below its inverse: f1 over stiff structures reaches 60-280 Hz while the
+    MBS mode stays below ~100 Hz) and where the irregularity does not excite it (f_sim at or
+    above ``excitation_hz`` = v / wavelength_min).
+    """
+    f1 = np.asarray(columns["f1_hz"], dtype=float)
+    fsim = np.asarray(columns["fsim_hz"], dtype=float)
+    flag = np.asarray(columns["mode_flag"]).astype(str)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = f1 / fsim
+        ok = np.isfinite(ratio) & (ratio <= ratio_max) & (ratio >= 1.0 / ratio_max) & (fsim < excitation_hz)
+    ok &= ~np.isin(flag, ("unidentified", "no_geometry"))
+    return ok
+
+
+def with_observability(track: Track, ratio_max: float = OBSERVABLE_RATIO_MAX, excitation_hz: float = np.inf) -> Track:
+    """The track with its ``label_observable`` column (see :func:`label_observable`)."""
+    return Track({**track.columns, OBSERVABLE_COLUMN: label_observable(track.columns, ratio_max, excitation_hz)})
+
+
 def build_track(profile: SupportProfile, infra: Infrastructure, vehicle: Vehicle, method: str = "eq7") -> Track:
     """Modeling solution and ground truth on the profile grid.
 
     Raises ``ValueError`` naming the position when Eq 7 (or the calibration) has no
     diameter somewhere along the track.
     """
-    k_ba = infra.ballast_stiffness_npm * np.asarray(profile.k_ba_factor)
-    k_sl = infra.sleeper_stiffness_npm * np.asarray(profile.k_sl_factor)
+    k_ba = infra.ballast_stiffness_per_set_npm * np.asarray(profile.k_ba_factor)
+    k_sl = infra.sleeper_stiffness_per_set_npm * np.asarray(profile.k_sl_factor)
     try:
         g = element_geometry(infra, vehicle, method, h_su_m=profile.h_su_m, rho_su_kgm3=profile.rho_su_kgm3,
                              e_su_pa=profile.e_su_pa, k_ba_npm=k_ba, k_sl_npm=k_sl)

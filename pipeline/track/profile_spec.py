@@ -184,18 +184,18 @@ class FouledBallastSpec:
 
 @dataclass(kw_only=True)
 class HangingSleepersSpec:
-    """Groups of hanging sleepers: a local loss of the sleeper-level spring k_sl."""
+    """Groups of hanging sleepers: a loss of the sleeper-level support k_sl as the wheel sees
+    it, spread by the rail over its load-spreading length."""
 
     count: Any = spread(ge=0, integer=True, doc="groups per run")
     n_sleepers: Any = spread(ge=1, integer=True, doc="sleepers per group")
-    k_sl_factor: Any = spread(gt=0, le=1, doc="multiplier on k_sl over the group")
+    k_sl_factor: Any = spread(gt=0, le=1, doc="lowest multiplier on k_sl the wheel sees, at the group's centre")
     sleeper_spacing_m: float = number(0.5, gt=0, doc="sleeper spacing [m]")
-    taper_m: float = number(0.25, ge=0, doc="cosine taper at each end [m]")
 
     def track_rules(self, length_m: float):
         hi = spread_bounds(self.n_sleepers)[1]
-        if hi * self.sleeper_spacing_m + 2.0 * self.taper_m > length_m:
-            yield ("n_sleepers", self.n_sleepers, "n_sleepers x sleeper_spacing_m + 2 x taper_m must fit in "
+        if hi * self.sleeper_spacing_m > length_m:
+            yield ("n_sleepers", self.n_sleepers, "n_sleepers x sleeper_spacing_m must fit in "
                                                   f"length_m = {length_m:g} m")
 
 

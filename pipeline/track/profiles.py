@@ -42,11 +42,16 @@ Nuisance (``nuisance`` block, any kind, optional):
 - ``fouled_ballast``: zones with a multiplier on the ballast spring k_ba. Documented
   choice: fouled ballast (fines filling the voids, clay fouling) is *stiffer*, default
   factor 1.2-2.0; give a range below 1 for wet / mud-pumping ballast. Overlaps multiply.
-- ``hanging_sleepers``: groups of 1-3 hanging sleepers with a strong local loss of the
-  sleeper-level spring k_sl (factor e.g. 0.2-0.5) over ``n_sleepers x sleeper_spacing_m``
-  with short cosine tapers; overlapping groups take the minimum factor.
-The factors are exactly 1 away from the defects. The sleeper-spacing modulation of k_sl is
-not part of the profile (the simulator adds it).
+- ``hanging_sleepers``: groups of 1-3 hanging sleepers: a loss of the sleeper-level spring
+  k_sl under ``n_sleepers x sleeper_spacing_m``, as the wheel sees it: the rail spreads the
+  wheel load over several sleepers, so the support the wheel sees falls gradually, over
+  the rail's load-spreading length, to ``k_sl_factor`` (e.g. 0.6-0.8: 20-40 % less) at the
+  group's centre; overlapping groups take the minimum factor.
+With ``spreading_length_m`` (the rail's characteristic length L, ``pipeline.physics.rail``),
+both defects are spread along the rail: their local shape is convolved with the
+beam-on-elastic-foundation kernel (the hanging-sleeper loss is then scaled back to its
+peak). The factors are 1 away from the defects (to 1e-5 at 6 L). The sleeper-spacing
+modulation of k_sl is not part of the profile (the simulator adds it).
 
 Ranges: ``{min, max}`` drawn uniformly per run, or ``{min, max, dist: loguniform}``; a
 plain number is a fixed value. Counts are integer ranges, inclusive. The config schema is
@@ -66,6 +71,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.config.checks import config_error
+from pipeline.physics.rail import spread
 from pipeline.physics.modeling import (check_poisson, check_positive, layer_frequency, p_wave_velocity,
                                        youngs_modulus_from_p_wave)
 from pipeline.track.fields import bump, gaussian_field, lognormal_field, smoothstep
@@ -336,8 +342,10 @@ def clip_to_f1_limits(spec: ProfileSpec, e_su_pa, h_su_m, rho_su_kgm3, structure
 
 # --- nuisance at ballast and sleeper level ------------------------------------------------
 
-def fouled_ballast_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict) -> np.ndarray:
-    """Multiplier on the ballast spring k_ba: 1 + (f - 1) w(x) per zone; overlaps multiply."""
+def fouled_ballast_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict,
+                          spreading_length_m: float | None = None) -> np.ndarray:
+    """Multiplier on the ballast spring k_ba: 1 + (f - 1) w(x) per zone, w the zone's tapered
+    shape spread along the rail; overlaps multiply."""
     block, length = spec.nuisance.fouled_ballast, float(x[-1])
     factor = np.ones_like(x)
     if block is None:
@@ -348,7 +356,9 @@ def fouled_ballast_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict) 
         zone_m = float(draw(block.length_m, rng))
         f = float(draw(block.k_ba_factor, rng))
         centre = float(rng.uniform(0.5 * zone_m, length - 0.5 * zone_m))
-        factor *= 1.0 + (f - 1.0) * bump(x, centre - 0.5 * zone_m, centre + 0.5 * zone_m, block.taper_m)
+        shape = spread(lambda z: bump(z, centre - 0.5 * zone_m, centre + 0.5 * zone_m, block.taper_m), x,
+                       spreading_length_m)
+        factor *= 1.0 + (f - 1.0) * shape
         factors.append(f)
         lengths.append(zone_m)
     scalars.update(n_fouled_zones=float(n), fouled_k_ba_factor_mean=float(np.mean(factors)) if n else math.nan,
@@ -356,9 +366,11 @@ def fouled_ballast_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict) 
     return factor
 
 
-def hanging_sleeper_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict) -> np.ndarray:
-    """Multiplier on the sleeper-level spring k_sl over groups of hanging sleepers;
-    overlapping groups take the minimum."""
+def hanging_sleeper_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict,
+                           spreading_length_m: float | None = None) -> np.ndarray:
+    """Multiplier on the sleeper-level spring k_sl over groups of hanging sleepers, as the
+    wheel sees it: 1 - (1 - f) s(x), s the group's extent spread along the rail and scaled
+    to 1 at the group's centre; overlapping groups take the minimum."""
     block, length = spec.nuisance.hanging_sleepers, float(x[-1])
     factor = np.ones_like(x)
     if block is None:
@@ -368,9 +380,11 @@ def hanging_sleeper_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict)
     for _ in range(n):
         n_sleepers = int(draw(block.n_sleepers, rng, integer=True))
         f = float(draw(block.k_sl_factor, rng))
-        half = 0.5 * n_sleepers * block.sleeper_spacing_m + block.taper_m
+        half = 0.5 * n_sleepers * block.sleeper_spacing_m
         centre = float(rng.uniform(half, length - half))
-        factor = np.minimum(factor, 1.0 - (1.0 - f) * bump(x, centre - half, centre + half, block.taper_m))
+        group = lambda z, c=centre, h=half: (np.abs(z - c) <= h).astype(float)  # noqa: E731
+        shape = spread(group, x, spreading_length_m) / spread(group, np.array([centre]), spreading_length_m)[0]
+        factor = np.minimum(factor, 1.0 - (1.0 - f) * np.clip(shape, 0.0, 1.0))
         factors.append(f)
         n_sleepers_total += n_sleepers
     scalars.update(n_hanging_groups=float(n), n_hanging_sleepers=float(n_sleepers_total),
@@ -381,8 +395,11 @@ def hanging_sleeper_factor(spec: ProfileSpec, x: np.ndarray, rng, scalars: dict)
 # --- the profile --------------------------------------------------------------------------
 
 def sample_profile(spec: ProfileSpec, length_m: float, dx_m: float, rng: np.random.Generator,
-                   poisson_ratio: float = 0.3) -> SupportProfile:
+                   poisson_ratio: float = 0.3, spreading_length_m: float | None = None) -> SupportProfile:
     """Draw one track-support profile for a run (see the module docstring).
+
+    ``spreading_length_m``: the rail's characteristic length L over which the defects are
+    spread (``pipeline.physics.rail.characteristic_length_m``); None: no spreading.
 
     ``spec`` is a validated :class:`ProfileSpec` (``pipeline.config.typed.build``) whose
     ``track_rules(length_m, poisson_ratio)`` hold. The grid is
@@ -415,8 +432,8 @@ def sample_profile(spec: ProfileSpec, length_m: float, dx_m: float, rng: np.rand
     if "structure" in overlays:
         e, h, rho, structure_weight = apply_structure(spec, x, e, h, rho, e_base, nu, structure_rng, scalars)
     e = clip_to_f1_limits(spec, e, h, rho, structure_weight, nu, scalars)
-    k_ba = fouled_ballast_factor(spec, x, fouled_rng, scalars)
-    k_sl = hanging_sleeper_factor(spec, x, hanging_rng, scalars)
+    k_ba = fouled_ballast_factor(spec, x, fouled_rng, scalars, spreading_length_m)
+    k_sl = hanging_sleeper_factor(spec, x, hanging_rng, scalars, spreading_length_m)
 
     check_positive("profile e_su_pa", e)
     check_positive("profile h_su_m", h)

@@ -1,0 +1,106 @@
+"""The Hertzian wheel/rail contact (docs/model.md section 2): its constant against closed
+forms, the law exudyn evaluates, the static start with the nonlinear spring, and the modes
+at the static state against the hand-assembled (linearised) matrices."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.physics import linear_model
+from pipeline.physics.contact import (contact_springs, hertz_constant_per_axle, hertz_constant_per_wheel,
+                                      hertz_law_from_linearisation, linearised_contact_stiffness_npm,
+                                      static_axle_load_n)
+from pipeline.physics.elements import element_geometry, track_set
+from pipeline.physics.parameters import TrackSet
+from pipeline.physics.topology import DOF_NAMES
+from pipeline.simulation.model import CoachTrackModel
+from pipeline.simulation.solver import simulate
+
+STEEL_E, STEEL_NU = 2.1e11, 0.3
+
+
+def sphere_on_plane(radius_m):
+    """Hertz's sphere on a half-space, both steel: F = 4/3 E* sqrt(R) delta^1.5, E* = E / (2 (1 - nu^2))."""
+    return 4.0 / 3.0 * STEEL_E / (2 * (1 - STEEL_NU**2)) * math.sqrt(radius_m)
+
+
+def test_hertz_constant_against_closed_forms(vehicle, infrastructure):
+    # equal crossed radii are a circular contact: exactly the sphere on a plane
+    assert hertz_constant_per_wheel(0.5, 0.5, STEEL_E, STEEL_NU) == pytest.approx(sphere_on_plane(0.5), rel=1e-12)
+    # the coach's wheel (R 0.46 m) on a UIC60 head (R 0.3 m): an ellipse of ratio 1.53, within
+    # 3 % of the equivalent sphere sqrt(R_w R_r) (Hamrock & Brewe), of order 1e11 N/m^1.5
+    c_w = hertz_constant_per_wheel(vehicle.wheel_radius_m, infrastructure.rail_head_radius_m, STEEL_E, STEEL_NU)
+    assert c_w == pytest.approx(sphere_on_plane(math.sqrt(0.46 * 0.3)), rel=0.03)
+    assert c_w == pytest.approx(9.16e10, rel=1e-3)
+    # the radii enter symmetrically; an axle is two wheels
+    assert hertz_constant_per_wheel(0.3, 0.46, STEEL_E, STEEL_NU) == pytest.approx(c_w, rel=1e-12)
+    assert hertz_constant_per_axle(0.46, 0.3, STEEL_E, STEEL_NU) == pytest.approx(2 * c_w, rel=1e-12)
+    # linearised at 65 kN per wheel (the nominal coach: 130 kN per axle): ~1.23e9 N/m per wheel,
+    # ~2.45e9 N/m per axle
+    load = static_axle_load_n(vehicle)
+    assert load == pytest.approx(9.81 * (43000 / 4 + 2615 / 2 + 1200), rel=1e-12)
+    k_axle = contact_springs(infrastructure, vehicle)["contact_stiffness_npm"]
+    assert k_axle == pytest.approx(2.45e9, rel=0.01)
+    assert k_axle == pytest.approx(2 * linearised_contact_stiffness_npm(c_w, load / 2), rel=1e-12)
+    # the numerical tangent of C_H delta^1.5 at the static approach is that stiffness
+    c_h, delta0 = hertz_law_from_linearisation(k_axle, load)
+    assert c_h == pytest.approx(2 * c_w, rel=1e-9) and c_h * delta0**1.5 == pytest.approx(load, rel=1e-12)
+    eps = 1e-9
+    assert c_h * ((delta0 + eps) ** 1.5 - (delta0 - eps) ** 1.5) / (2 * eps) == pytest.approx(k_axle, rel=1e-6)
+    assert delta0 == pytest.approx(80e-6, rel=0.05)  # the static approach: ~80 um
+
+
+def test_exudyn_evaluates_the_hertz_law_and_lets_the_wheel_lift_off(vehicle, infrastructure):
+    ts = track_set(element_geometry(infrastructure, vehicle, "eq7")["sets"])
+    model = CoachTrackModel(vehicle, ts)
+    c_h, delta0 = model.hertz_constant_npm15[0], model.static_approach_m[0]
+    contact = model._symbolic_functions[0]  # the contact of set 1: the first symbolic function built
+    for offset in (0.0, 1e-3):
+        for approach in (2 * delta0, delta0, 0.3 * delta0, 1e-9, -1e-6, -1e-3):
+            displacement = delta0 + offset - approach  # z_axle - z_sleeper giving this approach
+            force = -contact.Evaluate(model.mbs, 0.0, 0, displacement, 0.0, c_h, 0.0, offset)
+            assert force == pytest.approx(c_h * max(approach, 0.0) ** 1.5, rel=1e-12, abs=1e-9)
+    # with damping: the force never pulls (the wheel leaves the rail freely)
+    assert -contact.Evaluate(model.mbs, 0.0, 0, 0.5 * delta0, 10.0, c_h, 1e6, 0.0) == 0.0
+
+
+def test_static_start_reaches_the_preload_on_an_irregular_rail(vehicle, infrastructure):
+    # the irregularity at the start differs per axle by millimetres, far more than the
+    # static approach (80 um): from z = 0 the contact over a dip would be open; the static
+    # solve with the nonlinear spring still finds every axle carrying its load W exactly
+    # (statically determinate coach), each axle following its rail (z_axle = r + deflection)
+    ts = track_set(element_geometry(infrastructure, vehicle, "eq7")["sets"])
+    r = np.array([1.0e-3, -2.0e-3, 0.5e-3, 3.0e-3])
+    result = simulate(CoachTrackModel(vehicle, ts), 0.02, 1e-3, 1e-3, update=lambda k: {"contact_offset_m": r})
+    load = static_axle_load_n(vehicle)
+    np.testing.assert_allclose(result.contact_force_n[0], load, rtol=1e-6)
+    deflection = load * (1 / ts.sleeper_stiffness_npm + 1 / ts.ballast_stiffness_npm + 1 / ts.subgrade_stiffness_npm)
+    np.testing.assert_allclose(result.axle_displacement_m[0], r - deflection, rtol=1e-6)
+    np.testing.assert_allclose(result.subgrade_displacement_m[0], -load / ts.subgrade_stiffness_npm, rtol=1e-6)
+    # and it stays there: at rest, no motion
+    assert np.abs(result.axle_acceleration_ms2).max() < 1e-6
+    np.testing.assert_allclose(result.contact_force_n, load, rtol=1e-6)
+
+
+@pytest.mark.parametrize("h_su_m", [2.0, 3.0, 6.0])
+@pytest.mark.parametrize("rail", ["flat", "irregular"])
+def test_exudyn_modes_at_the_static_state_equal_the_hand_assembled_ones(vehicle, infrastructure, h_su_m, rail):
+    # the ground truth (f_sim) comes from hand-assembled matrices with the Hertz contact
+    # linearised at the static load; exudyn linearises its nonlinear model at the static
+    # equilibrium (numerical Jacobian): all 22 frequencies agree, on four different sets, to
+    # 1e-6 on a flat rail (measured ~5e-8) and to 2e-5 with the coach standing on an
+    # irregular rail (the same contact tangent, as every contact carries W; exudyn's tangent of
+    # the tilted 2D bodies and its numerical differentiation of the larger coordinates differ
+    # in the last digits: measured 1e-6 to 8e-6)
+    base = track_set(element_geometry(infrastructure, vehicle, "eq7", h_su_m=h_su_m)["sets"])
+    sets = [TrackSet(**{**base.__dict__, "subgrade_stiffness_npm": k, "ballast_mass_kg": m})
+            for k, m in ((1.5e8, 300.0), (2.57e8, 408.0), (3.5e8, 500.0), (4.7e8, 250.0))]
+    per_set = {f: np.array([[getattr(s, f) for s in sets]]) for f in TrackSet.__dataclass_fields__}
+    reference, _ = linear_model.undamped_modes(linear_model.assemble(vehicle, per_set))
+    model = CoachTrackModel(vehicle, sets)
+    if rail == "irregular":
+        model.set_track_state({"contact_offset_m": np.array([1e-3, -2e-3, 0.5e-3, 3e-3])})
+    freqs, shapes = model.undamped_modes()
+    np.testing.assert_allclose(freqs, reference[0], rtol=1e-6 if rail == "flat" else 2e-5)
+    assert shapes.shape == (len(DOF_NAMES), len(DOF_NAMES))

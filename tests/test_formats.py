@@ -1,0 +1,409 @@
+"""Data that any ML stack loads: every common reader gets the same rows with run_id int64, the
+files describe themselves, the encoding is compact, and the meta files (splits, stats,
+provenance, log, dataset card) are right. On a short generated dataset (3 runs x 200 m,
+random-field support, so that the ground-truth columns vary as in real datasets)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.dataset as ds
+import pyarrow.parquet as pq
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+
+from pipeline import storage
+from pipeline.config.checks import ConfigError
+from pipeline.config.paths import CONF_DIR
+from pipeline.generation import app as generate
+from pipeline.generation.metadata import SPLIT_FRACTIONS, make_splits
+from pipeline.storage.schema import UNDOCUMENTED
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = (ROOT / "docs" / "data-format.md").read_text()
+KEYS = ["run_id", "axle", "t_s"]
+#: the signal columns of this change; a channel added later brings its own bytes (<= 4 per row)
+BASE_SIGNAL_COLUMNS = ["run_id", "axle", "t_s", "x_m", "acc_ms2", "f1_hz", "fsim_hz", "h_su_m", "rho_su_kgm3",
+                       "e_su_pa", "c_p_ms", "k_su_npm", "contact_force_n"]
+MAX_BYTES_PER_SIGNAL_ROW = 20.0
+
+
+def _config(root, *overrides):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(config_name="generate", overrides=["dataset=tiny", f"dataset.root={root}", *overrides])
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("formats")
+    return generate.generate(_config(root, "profile=random_field", "sim.length_m=200", "dataset.n_runs=3"),
+                             progress=False)
+
+
+@pytest.fixture(scope="module")
+def reference(data) -> pd.DataFrame:
+    return storage.load(data)
+
+
+def _same_rows(frame: pd.DataFrame, reference: pd.DataFrame, what: str) -> None:
+    assert frame["run_id"].dtype == np.int64, what
+    got = frame[list(reference.columns)].sort_values(KEYS, ignore_index=True)
+    pd.testing.assert_frame_equal(got, reference, check_dtype=False, obj=what)
+    for c in reference.columns:  # the same dtypes (float32 stays float32)
+        assert got[c].dtype == reference[c].dtype, (what, c)
+
+
+# ------------------------------------------------------------------------- readers
+
+
+def test_run_id_is_an_int64_column_in_every_part_file_and_the_hive_folders_stay(data):
+    for kind in ("signals", "profiles"):
+        dirs = sorted(p.name for p in (data / kind).iterdir())
+        assert dirs == ["run_id=0", "run_id=1", "run_id=2"]
+        for d in dirs:
+            table = pq.read_table(data / kind / d / "part-0.parquet", partitioning=None)
+            assert table.schema.field(0).name == "run_id" and table.schema.field(0).type == pa.int64()
+            assert set(table["run_id"].to_pylist()) == {int(d.split("=")[1])}
+
+
+def test_pandas_and_pyarrow_read_the_same_rows(data, reference):
+    _same_rows(pd.read_parquet(data / "signals", partitioning=None), reference, "pandas")
+    one = pd.read_parquet(data / "signals", partitioning=None, filters=[("run_id", "=", 1)])
+    _same_rows(one, reference[reference.run_id == 1].reset_index(drop=True), "pandas filtered")
+    hive = ds.partitioning(pa.schema([("run_id", pa.int64())]), flavor="hive")
+    for partitioning in (None, hive):
+        table = ds.dataset(data / "signals", format="parquet", partitioning=partitioning).to_table()
+        assert table.schema.field("run_id").type == pa.int64()
+        _same_rows(table.to_pandas(), reference, f"pyarrow {partitioning}")
+    pruned = ds.dataset(data / "signals", format="parquet", partitioning=hive).to_table(
+        filter=(ds.field("run_id") == 2) & (ds.field("axle") == 1))
+    assert pruned.num_rows == ((reference.run_id == 2) & (reference.axle == 1)).sum()
+
+
+def test_duckdb_reads_the_same_rows(data, reference):
+    import duckdb
+
+    for hive in ("false", "true"):
+        rel = duckdb.sql(f"select * from read_parquet('{data}/signals/*/*.parquet', hive_partitioning={hive})")
+        assert dict(zip(rel.columns, map(str, rel.types)))["run_id"] == "BIGINT"
+        _same_rows(rel.df(), reference, f"duckdb hive={hive}")
+    counts = duckdb.sql(f"select run_id, count(*) from '{data}/signals/*/*.parquet' group by run_id order by 1")
+    assert counts.fetchall() == [(i, int((reference.run_id == i).sum())) for i in range(3)]
+
+
+def test_polars_reads_the_same_rows(data, reference):
+    import polars as pl
+
+    glob = f"{data}/signals/**/*.parquet"
+    for frame in (pl.read_parquet(data / "signals"), pl.read_parquet(glob, hive_partitioning=True),
+                  pl.scan_parquet(glob).collect()):
+        assert frame.schema["run_id"] == pl.Int64
+        _same_rows(frame.to_pandas(), reference, "polars")
+    one = pl.scan_parquet(f"{data}/signals/**/*.parquet").filter(pl.col("run_id") == 1).collect()
+    assert one.height == (reference.run_id == 1).sum()
+
+
+@pytest.fixture(scope="module")
+def hf(tmp_path_factory):
+    """Hugging Face ``datasets``, offline (nothing may be fetched), caching under tmp."""
+    os.environ["HF_HUB_OFFLINE"] = os.environ["HF_DATASETS_OFFLINE"] = "1"
+    import datasets
+
+    datasets.config.HF_HUB_OFFLINE = datasets.config.HF_DATASETS_OFFLINE = True
+    return datasets, str(tmp_path_factory.mktemp("hf_cache"))
+
+
+def test_hugging_face_parquet_builder_returns_run_id(data, reference, hf):
+    datasets, cache = hf
+    got = datasets.load_dataset("parquet", data_dir=str(data / "signals"), cache_dir=cache)["train"]
+    assert got.features["run_id"].dtype == "int64"
+    _same_rows(got.to_pandas(), reference, "datasets parquet")
+
+
+def test_hugging_face_loads_the_dataset_card_configs_and_splits(data, reference, hf):
+    datasets, cache = hf
+    splits = storage.read_splits(data)
+    sig = datasets.load_dataset(str(data), "signals", cache_dir=cache)
+    assert set(sig) == {s for s in ("train", "validation", "test") if splits[s]}
+    for name, part in sig.items():
+        assert sorted(set(part["run_id"])) == splits[name]
+        assert part.features["run_id"].dtype == "int64" and part.features["acc_ms2"].dtype == "float32"
+    _same_rows(pd.concat([p.to_pandas() for p in sig.values()]), reference, "datasets card")
+    prof = datasets.load_dataset(str(data), "profiles", cache_dir=cache)
+    assert sum(p.num_rows for p in prof.values()) == len(storage.load_profiles(data))
+    runs = datasets.load_dataset(str(data), "runs", split="runs", cache_dir=cache)
+    assert runs["run_id"] == [0, 1, 2] and runs.features["n_hanging_groups"].dtype == "int64"
+    default = datasets.load_dataset(str(data), cache_dir=cache)  # signals is the default config
+    assert set(default["train"].column_names) == set(reference.columns)
+
+
+def test_dataset_card_header(data):
+    text = (data / "README.md").read_text()
+    header = yaml.safe_load(text.split("---")[1])
+    configs = {c["config_name"]: c for c in header["configs"]}
+    assert set(configs) == {"signals", "profiles", "runs"} and configs["signals"]["default"]
+    info = storage.read_info(data)
+    for entry in header["dataset_info"]:
+        columns = info["schema"][entry["config_name"]]
+        assert entry["features"] == [{"name": c["name"], "dtype": c["dtype"]} for c in columns]
+    paths = [p for f in configs["signals"]["data_files"] for p in f["path"]]
+    assert sorted(paths) == [f"signals/run_id={i}/*.parquet" for i in range(3)]
+
+
+# ------------------------------------------------------------------ self-describing
+
+
+def test_every_file_carries_units_descriptions_and_its_provenance(data):
+    runs = storage.load_runs(data).set_index("run_id")
+    files = [(kind, rid, storage.run_paths(data, rid)[key]) for rid in range(3)
+             for kind, key in (("signals", "signals"), ("profiles", "profile"))]
+    files.append(("runs", None, data / "runs.parquet"))
+    for kind, rid, path in files:
+        schema = pq.read_schema(path)
+        meta = schema.metadata
+        assert meta[b"table"] == kind.encode() and meta[b"schema_version"] == storage.SCHEMA_VERSION.encode()
+        assert meta[b"dataset"] == b"tiny" and meta[b"dataset_seed"] == b"7"
+        if rid is not None:
+            assert int(meta[b"run_id"]) == rid and int(meta[b"seed"]) == runs.loc[rid, "seed"]
+        for field in schema:
+            spec = storage.column_spec(kind, field.name)
+            assert spec is not None, (kind, field.name)
+            assert field.metadata[b"unit"].decode() == spec[1] and field.metadata[b"description"].decode() == spec[2]
+    acc = pq.read_schema(storage.run_paths(data, 0)["signals"]).field("acc_ms2").metadata
+    assert acc[b"unit"] == b"m/s^2" and b"acceleration" in acc[b"description"]
+    assert b"NaN" in pq.read_schema(storage.run_paths(data, 0)["signals"]).field("fsim_hz").metadata[b"description"]
+
+
+def _documented_in_docs(name: str) -> bool:
+    if f"`{name}`" in DOCS:
+        return True
+    pattern = re.sub(r"_\d+_", "_<i>_", name)
+    return f"`{pattern}`" in DOCS
+
+
+def test_every_column_of_every_table_is_documented_in_info_and_docs(data):
+    info = storage.read_info(data)
+    found = {"signals": pq.read_schema(storage.run_paths(data, 0)["signals"]).names,
+             "profiles": pq.read_schema(storage.run_paths(data, 0)["profile"]).names,
+             "runs": pq.read_schema(data / "runs.parquet").names}
+    for kind, names in found.items():
+        listed = {c["name"]: c for c in info["schema"][kind]}
+        assert set(names) <= set(listed), kind
+        for name in names:
+            assert listed[name]["description"] != UNDOCUMENTED and listed[name]["unit"], (kind, name)
+            assert listed[name]["dtype"] in storage.DTYPES, (kind, name)
+            assert _documented_in_docs(name), f"{kind}.{name} is not in docs/data-format.md"
+    for pattern in storage.RUN_SCALARS:  # and the docs know every pattern of the schema
+        assert f"`{pattern}`" in DOCS, pattern
+
+
+def test_counts_are_int64_and_one_dtype_vocabulary(data):
+    table = pq.read_table(data / "runs.parquet")
+    for name in ("n_fouled_zones", "n_hanging_groups", "n_hanging_sleepers", "n_local_resonance_points", "n_samples",
+                 "run_id", "seed"):
+        assert table.schema.field(name).type == pa.int64(), name
+    for field in table.schema:
+        assert storage.schema.dtype_name(field.type) in storage.DTYPES, field
+        spec = storage.column_spec("runs", field.name)
+        assert spec[0] == storage.schema.dtype_name(field.type), field.name
+
+
+def test_missing_counts_are_null_and_load_as_nullable_integers(tmp_path):
+    storage.write_runs_table(tmp_path, [
+        {"run_id": 0, "seed": 1, "status": "ok", "n_samples": 10, "n_sections": 3.0, "section_3_f1_hz": 20.0},
+        {"run_id": 1, "seed": 2, "status": "failed", "error": "boom", "n_sections": 2.0},
+    ])
+    storage.write_info(tmp_path, {}, None, extra={"status": "complete"})
+    table = pq.read_table(tmp_path / "runs.parquet")
+    assert table.schema.field("n_samples").type == pa.int64() and table["n_samples"].null_count == 1
+    assert table.schema.field("n_sections").type == pa.int64()
+    runs = storage.load_runs(tmp_path)
+    assert str(runs["n_samples"].dtype) == "Int64" and runs["n_samples"].isna().tolist() == [False, True]
+    assert runs["n_sections"].dtype == np.int64 and runs["n_sections"].tolist() == [3, 2]
+    assert np.isnan(runs["section_3_f1_hz"].iloc[1])
+    assert storage.column_spec("runs", "section_3_f1_hz")[2] == "f1 of piecewise section 3, inside profile.f1_band_hz"
+    with pytest.raises(ValueError, match="n_sections"):
+        storage.write_runs_table(tmp_path, [{"run_id": 0, "seed": 1, "status": "ok", "n_sections": 2.5}])
+
+
+def test_a_schema_1_dataset_without_run_id_in_its_files_still_loads(data, tmp_path):
+    old = tmp_path / "old"
+    for kind in ("signals", "profiles"):
+        for part in (data / kind).glob("run_id=*/part-0.parquet"):
+            dest = old / kind / part.parent.name / part.name
+            dest.parent.mkdir(parents=True)
+            pq.write_table(pq.read_table(part).drop_columns(["run_id"]), dest)
+    info = json.loads((data / "meta" / "info.json").read_text())
+    (old / "meta").mkdir()
+    (old / "meta" / "info.json").write_text(json.dumps({**info, "schema_version": "1.0"}))
+    loaded = storage.load(old)
+    assert loaded.run_id.dtype == np.int64
+    pd.testing.assert_frame_equal(loaded, storage.load(data))
+
+
+# -------------------------------------------------------------------------- encoding
+
+
+def test_encoding_is_compact_and_as_documented(data):
+    meta = pq.read_metadata(storage.run_paths(data, 0)["signals"])
+    assert meta.num_row_groups == 1  # one row group per run file
+    encodings = {meta.row_group(0).column(i).path_in_schema: meta.row_group(0).column(i)
+                 for i in range(meta.num_columns)}
+    for name, col in encodings.items():
+        assert col.compression == "ZSTD", name
+        if col.physical_type in ("FLOAT", "DOUBLE"):
+            assert "BYTE_STREAM_SPLIT" in col.encodings, name
+        elif col.physical_type != "BOOLEAN":  # booleans are bit-packed RLE
+            assert "RLE_DICTIONARY" in col.encodings, name
+    assert {"run_id", "axle"} <= {n for n, c in encodings.items() if "RLE_DICTIONARY" in c.encodings}
+    base = storage.bytes_per_row(data, "signals", columns=BASE_SIGNAL_COLUMNS)
+    total = storage.bytes_per_row(data, "signals")
+    extra = [c for c in pq.read_schema(storage.run_paths(data, 0)["signals"]).names if c not in BASE_SIGNAL_COLUMNS]
+    assert base <= MAX_BYTES_PER_SIGNAL_ROW, base
+    assert total <= MAX_BYTES_PER_SIGNAL_ROW + 4.0 * len(extra), (total, extra)  # a float32 channel: <= 4 bytes
+    assert storage.bytes_per_row(data, "profiles") < 45.0
+    assert abs(total - generate.SIGNAL_BYTES_PER_ROW) < 6.0  # the disk estimate uses the measured size
+
+
+def test_signal_writer_holds_at_most_a_row_group(tmp_path, monkeypatch):
+    monkeypatch.setattr(storage.writer, "ROW_GROUP_ROWS", 130)
+    chunk = {"axle": np.repeat(np.arange(1, 5), 15), "t_s": np.tile(np.arange(15) * 1e-3, 4)}
+    chunk["x_m"] = chunk["t_s"] * 20.0
+    chunk.update({c: np.ones(60) for c in storage.SIGNAL_COLUMNS if c not in chunk and c != "run_id"})
+    prof = {c: np.arange(5.0) for c in storage.PROFILE_COLUMNS if c != "run_id"}
+    with storage.SignalWriter(tmp_path, 0, prof) as w:
+        for _ in range(5):
+            w.write(chunk)
+            assert w._buffered <= 130
+    meta = pq.read_metadata(storage.run_paths(tmp_path, 0)["signals"])
+    assert [meta.row_group(g).num_rows for g in range(meta.num_row_groups)] == [120, 120, 60]
+
+
+# ------------------------------------------------------------------ splits and stats
+
+
+def test_splits_are_reproducible_disjoint_and_grouped_by_run(data):
+    splits = storage.read_splits(data)
+    assert splits["seed"] == 7 and splits["fractions"] == SPLIT_FRACTIONS and splits["group"] == "run_id"
+    parts = [splits[s] for s in ("train", "validation", "test")]
+    assert sorted(sum(parts, [])) == [0, 1, 2] and all(len(p) == 1 for p in parts)
+    assert {s: splits[s] for s in ("train", "validation", "test")} == make_splits([0, 1, 2], 7)
+    for n in (1, 2, 3, 8, 128, 300):
+        ids = list(range(100, 100 + n))
+        a, b = make_splits(ids, 11), make_splits(list(reversed(ids)), 11)
+        assert a == b  # a function of the set of ids and the seed only
+        sets = [set(a[s]) for s in ("train", "validation", "test")]
+        assert set().union(*sets) == set(ids) and sum(map(len, sets)) == n  # disjoint, complete
+        assert len(a["train"]) >= 1 and (n < 2 or len(a["test"]) >= 1) and (n < 3 or len(a["validation"]) >= 1)
+        if n >= 20:
+            assert abs(len(a["test"]) - 0.15 * n) <= 1 and abs(len(a["validation"]) - 0.15 * n) <= 1
+    assert make_splits(range(40), 1) != make_splits(range(40), 2)
+    with pytest.raises(ValueError, match="fractions"):
+        make_splits([1, 2], 0, {"train": 0.5, "test": 0.2})
+
+
+def test_stats_equal_a_direct_computation(data):
+    stats = storage.read_stats(data)
+    signals = storage.load(data)
+    assert stats["run_ids"] == [0, 1, 2]
+    numeric = [c for c in signals.columns if c != "run_id" and signals[c].dtype.kind in "iuf"]
+    assert set(stats["columns"]) == set(numeric)
+    groups = {"all": signals, **{s: signals[signals.run_id.isin(v["run_ids"])] for s, v in stats["splits"].items()}}
+    for name, frame in groups.items():
+        columns = stats["columns"] if name == "all" else stats["splits"][name]["columns"]
+        for c in numeric:
+            x = frame[c].to_numpy(np.float64)
+            got = columns[c]
+            finite = x[~np.isnan(x)]
+            assert got["count"] == finite.size and got["n_nan"] == x.size - finite.size, (name, c)
+            np.testing.assert_allclose([got["mean"], got["std"], got["min"], got["max"]],
+                                       [finite.mean(), finite.std(), finite.min(), finite.max()], rtol=1e-9, atol=1e-12,
+                                       err_msg=f"{name} {c}")
+    assert stats["columns"]["acc_ms2"]["unit"] == "m/s^2" and stats["columns"]["acc_ms2"]["dtype"] == "float32"
+
+
+def test_streamed_stats_merge_batches_exactly():
+    rng = np.random.default_rng(0)
+    x = rng.normal(3.0, 2.0, 10_001)
+    x[::97] = np.nan
+    acc = storage.stats.RunningStats()
+    for part in np.array_split(x, 7):
+        acc.update(part)
+    d = acc.to_dict()
+    finite = x[~np.isnan(x)]
+    np.testing.assert_allclose([d["mean"], d["std"], d["min"], d["max"]],
+                               [finite.mean(), finite.std(), finite.min(), finite.max()], rtol=1e-12)
+    assert d["count"] == finite.size and d["n_nan"] == x.size - finite.size
+
+
+# ------------------------------------------------------------------------ provenance
+
+
+def test_one_copy_of_the_config(data):
+    info = storage.read_info(data)
+    assert info["config"] == json.loads((data / "meta" / "config.json").read_text())
+    assert info["layout"]["config"] == "meta/config.json"
+    prov = json.loads((data / "meta" / "provenance.json").read_text())
+    assert prov["config"] == "meta/config.json" and "sim" not in prov  # a pointer, not a second copy
+
+
+def _git_head() -> str | None:
+    try:
+        top = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--show-toplevel"], capture_output=True,
+                             text=True, check=True).stdout.strip()
+        if Path(top).resolve() != ROOT.resolve():
+            return None
+        return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def test_provenance_and_log_of_the_command_line(tmp_path):
+    """The generator as a command: its command line, Hydra overrides, git revision, versions
+    and the job log end up in meta/; a dataset of another schema version is not extended."""
+    args = ["dataset=tiny", f"dataset.root={tmp_path / 'data'}", "sim.length_m=40", "dataset.n_runs=1",
+            "pool.n_jobs=1", f"hydra.run.dir={tmp_path / 'log'}"]
+    subprocess.run([sys.executable, "-m", "pipeline.generate", *args], cwd=ROOT, check=True, capture_output=True,
+                   timeout=300)
+    folder = tmp_path / "data" / "tiny"
+    prov = json.loads((folder / "meta" / "provenance.json").read_text())
+    assert prov["argv"][-len(args):] == args and "pipeline.generate" in prov["command"]
+    assert prov["hydra"]["overrides"] == args[:-1] and prov["hydra"]["mode"] == "RUN"
+    head = _git_head()
+    if head is None:
+        assert prov["git"] is None
+    else:
+        assert prov["git"]["revision"] == head and isinstance(prov["git"]["dirty"], bool)
+    import exudyn  # noqa: F401 - installed
+
+    from importlib.metadata import version
+    assert prov["versions"]["exudyn"] == version("exudyn") and prov["versions"]["pyarrow"] == pa.__version__
+    log = (folder / "meta" / "generation.log").read_text()
+    assert "1 to simulate" in log and log in (tmp_path / "log" / "app.log").read_text()
+
+    info = folder / "meta" / "info.json"
+    info.write_text(json.dumps({**json.loads(info.read_text()), "schema_version": "1.0"}))
+    with pytest.raises(ConfigError, match="schema version 1.0"):
+        generate.generate(_config(tmp_path / "data", "sim.length_m=40", "dataset.n_runs=2"), progress=False)
+
+
+def test_write_meta_needs_only_the_dataset_and_its_seed(tmp_path):
+    """The meta files of a dataset made by the storage layer alone (no Hydra, no log)."""
+    from conftest_train_helpers import write_synthetic_dataset
+    from pipeline.generation.metadata import write_meta
+
+    root = write_synthetic_dataset(tmp_path / "ds", n_runs=4, length_m=120.0)
+    written = write_meta(root, SimpleNamespace(dataset=SimpleNamespace(seed=3, name="synthetic")))
+    assert set(written) == {"splits", "stats", "provenance", "card"}  # no Hydra job log to copy
+    assert storage.read_splits(root)["test"] == make_splits(range(4), 3)["test"]
