@@ -139,10 +139,9 @@ def fail_moving_staging_into_place(monkeypatch, final: Path) -> None:
     monkeypatch.setattr(atomic.os, "replace", replace)
 
 
-def test_atomic_dir_failing_swap_loses_no_data(tmp_path, monkeypatch):
-    # the weaker guarantee that holds today: when moving the new folder into place fails,
-    # the old folder's files still exist byte-equal on disk (under the final name or a
-    # hidden sibling); deleting the old folder before the new one is in place fails this
+def test_atomic_dir_failing_swap_keeps_the_old_folder(tmp_path, monkeypatch):
+    """When moving the new folder into place fails, no file of the old one is lost and the old
+    folder is back under its name (deleting it before the new one is in place fails this)."""
     final = old_folder(tmp_path)
     before = tree(final)
     fail_moving_staging_into_place(monkeypatch, final)
@@ -151,16 +150,6 @@ def test_atomic_dir_failing_swap_loses_no_data(tmp_path, monkeypatch):
             (staging / "report.md").write_text("new report\n")
     monkeypatch.undo()
     assert any(tree(folder) == before for folder in tmp_path.iterdir() if folder.is_dir())
-
-
-def test_atomic_dir_failing_swap_keeps_the_old_folder(tmp_path, monkeypatch):
-    final = old_folder(tmp_path)
-    before = tree(final)
-    fail_moving_staging_into_place(monkeypatch, final)
-    with pytest.raises(OSError):
-        with atomic_dir(final) as staging:
-            (staging / "report.md").write_text("new report\n")
-    monkeypatch.undo()
     assert final.is_dir() and tree(final) == before
 
 
