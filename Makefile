@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: dataset test test-all validate train evaluate bench mutation clean-data
+.PHONY: dataset test test-all validate train train-mix evaluate detect bench mutation clean-data
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,13 @@ train: $(STAMP) data/datasets/train_small/runs.parquet data/datasets/test_small/
 data/datasets/%/runs.parquet: | $(STAMP)
 	$(PY) -m pipeline.generate dataset=$*
 
+## the vehicle-mix model -> data/models/$(MIX)/, then scored on test_shift (another vehicle and irregularity
+## class) -> data/evaluations/$(MIX)-test_shift/; e.g. make train-mix MIX=mix-fsim ARGS="label=fsim_hz"
+MIX ?= mix
+train-mix: $(STAMP) data/datasets/train_mix/runs.parquet data/datasets/test_mix/runs.parquet data/datasets/test_shift/runs.parquet
+	$(PY) -m pipeline.train --config-name train_mix name=$(MIX) $(ARGS)
+	$(PY) -m pipeline.evaluate model_path=data/models/$(MIX) dataset_dir=data/datasets/test_shift allow_config_differences=true
+
 ## score a saved model on a dataset -> data/evaluations/<model>-<dataset>/
 evaluate: $(STAMP)
 	$(PY) -m pipeline.evaluate $(ARGS)
@@ -57,4 +64,4 @@ mutation: $(STAMP)
 	$(PY) tests/mutation_score.py
 
 clean-data:
-	rm -rf data/validation data/datasets data/models data/bench outputs multirun logs mutants
+	rm -rf data/validation data/datasets data/models data/evaluations data/detection data/bench outputs multirun logs mutants

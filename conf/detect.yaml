@@ -1,7 +1,7 @@
 # Change detection on repeated passages, python -m pipeline.detect (make detect)
 #   -> ${output_root}/${name}/: report.md, report.json, estimates.parquet, figures (docs/fleet.md)
 defaults:
-  - detect_schema              # typed schema (pipeline/analysis/change_detection.py)
+  - detect_schema              # typed schema (pipeline/analysis/change_schema.py)
   - paths: default
   - hydra: default
   - _self_
@@ -31,9 +31,15 @@ detector:
   baseline_passages: 4         # the first passages of each track make its baseline
   drift: 1.0                   # CUSUM allowance per passage [sigma]
   threshold: 5.0               # CUSUM alarm level [sigma], used when calibration_dir is null
-  false_alarm_target: 0.05     # the calibrated threshold keeps the calibration false alarms at or below this
+  threshold_step: 0.1          # the calibrated threshold is the lowest of 1, 1 + step, ... 30 that ...
+  false_alarm_target: 0.05     # ... keeps the calibration false alarms at or below this
   min_sigma: 0.005             # floor of the noise of ln f
-  z_clip: 4.0                  # scores clipped to +-4 sigma: one odd passage alone raises no alarm
+  z_clip: 4.0                  # scores (and pair scores) clipped to +-4 sigma: one odd passage alone raises no alarm
+  neighbours: true             # a window's alarm statistic is the largest of its CUSUM and those of its pair
+                               # scores (z_w + z_v) / sqrt(2 (1 + rho)) with each neighbour v = w +- 1
+                               # (a changed section of 30-60 m spans 2-3 windows); false: the window alone
+  neighbour_correlation: null  # rho, the correlation of neighbouring windows' scores (overlapping windows);
+                               # null: estimated on each dataset's baseline passages (-0.5 < rho < 1)
 
 evaluation:
   min_drop: 0.2                # a changed section lost at least 20 % of E by the last passage

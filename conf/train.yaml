@@ -51,6 +51,8 @@ features:
   axle_average: true        # one sample per (run, window), PSD averaged over the 4 axles
                             # (false: one sample per (run, axle, window))
   use_speed: true           # add speed_ms from runs.parquet (no track parameters, ever)
+  use_vehicle: false        # add the vehicle's axle mass and static axle load from runs.parquet
+                            # (what the operator knows of the measuring vehicle; for vehicle mixes)
   context_windows: 1        # append the mean features of the neighbouring windows (same run
                             # and axle), this many on each side (ctx_<name>); 0: off
 

@@ -1,6 +1,6 @@
-"""``python -m pipeline.detect``: entry point of :mod:`pipeline.analysis.change_detection`."""
+"""``python -m pipeline.detect``: entry point of :mod:`pipeline.analysis.change_app`."""
 
-from pipeline.analysis.change_detection import main
+from pipeline.analysis.change_app import main
 
 if __name__ == "__main__":
     main()

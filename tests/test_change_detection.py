@@ -1,6 +1,7 @@
-"""Change detection on repeated passages (``pipeline.analysis.change_detection``): the score,
-the CUSUM and the metrics on hand-made estimates, the config checks, and (slow) the whole
-app on a tiny generated fleet with the oracle estimator."""
+"""Change detection on repeated passages (``pipeline.analysis.change_*``): the score, the
+CUSUM (alone and with the pair scores of neighbouring windows), the calibration and the
+metrics on hand-made estimates, the config checks, and (slow) the whole app on a tiny
+generated fleet with the oracle estimator."""
 
 from __future__ import annotations
 
@@ -12,8 +13,10 @@ import pandas as pd
 import pytest
 from hydra import compose, initialize_config_dir
 
-from pipeline.analysis.change_detection import (DetectConfig, DetectorConfig, EvaluationConfig, calibrate_threshold,
-                                                cusum_flags, evaluate, relative_scores, run, true_changes)
+from pipeline.analysis.change_app import run
+from pipeline.analysis.change_detector import (calibrate_threshold, cusum_flags, cusum_paths, evaluate,
+                                               neighbour_correlation, pair_correlation, relative_scores, true_changes)
+from pipeline.analysis.change_schema import DetectConfig, DetectorConfig, EvaluationConfig
 from pipeline.config.checks import ConfigError
 from pipeline.config.paths import CONF_DIR
 from pipeline.config.typed import build
@@ -66,6 +69,50 @@ def test_cusum_flags_the_first_passage_its_sum_of_falls_reaches_the_threshold():
     assert flags["flag_passage"].to_dict() == {(0, 0): 3, (0, 1): 4, (0, 2): -1, (1, 0): -1}
 
 
+def test_pair_scores_of_neighbouring_windows_add_up_two_moderate_falls():
+    # windows 3 and 4 fall by 1.6 sigma each for 3 passages: alone S = 0.6 per passage (drift 1) -> 1.8;
+    # their pair score (z3 + z4) / sqrt(2 (1 + 0)) = -2.26 -> S = 3.8 at the 3rd passage
+    zs = {(0, w): [0.0, 0.0, 0.0] for w in range(8)}
+    zs[(0, 3)] = zs[(0, 4)] = [-1.6, -1.6, -1.6]
+    zs[(0, 6)] = [-3.0, -3.0, 0.0]              # one window alone: S = 2, 4, 3 (its pairs: 1.1, 2.2, 1.2)
+    scores = hand_scores(zs)
+    alone = cusum_flags(scores, 2, 1.0, 3.5).set_index("window")["flag_passage"]
+    assert alone.to_dict() == {0: -1, 1: -1, 2: -1, 3: -1, 4: -1, 5: -1, 6: 3, 7: -1}
+    pairs = cusum_flags(scores, 2, 1.0, 3.5, neighbour_rho=0.0).set_index("window")["flag_passage"]
+    assert pairs.to_dict() == {0: -1, 1: -1, 2: -1, 3: 4, 4: 4, 5: -1, 6: 3, 7: -1}
+    s = cusum_paths(scores, 2, 1.0, 0.0)
+    at = scores.assign(s=s).set_index(["window", "passage"])["s"]
+    assert at[(3, 4)] == pytest.approx(3 * (3.2 / math.sqrt(2) - 1)) and at[(6, 3)] == pytest.approx(4.0)
+    assert math.isnan(at[(3, 0)])  # no statistic on the baseline
+    # a correlated pair counts less: with rho 0.6 the pair score is -3.2 / sqrt(3.2) = -1.79 -> S = 2.37
+    assert cusum_flags(scores, 2, 1.0, 3.5, neighbour_rho=0.6).set_index("window").loc[3, "flag_passage"] == -1
+    # one odd passage over two neighbouring windows (both clipped at -4): its pair score is clipped as well
+    odd = hand_scores({(0, 0): [0.0, -4.0, 0.0], (0, 1): [0.0, -4.0, 0.0]})
+    assert (cusum_flags(odd, 2, 1.0, 3.5, neighbour_rho=0.0, z_clip=4.0)["flag_passage"] == -1).all()
+    assert (cusum_flags(odd, 2, 1.0, 3.5, neighbour_rho=0.0)["flag_passage"] == 3).all()  # 8 / sqrt 2 - 1 = 4.66
+    # windows that are not neighbours on the grid (a gap) make no pair
+    gap = scores[scores["window"] != 4]
+    assert cusum_flags(gap, 2, 1.0, 3.5, neighbour_rho=0.0).set_index("window").loc[3, "flag_passage"] == -1
+
+
+def test_neighbour_correlation_is_estimated_on_the_baseline_scores():
+    rng = np.random.default_rng(0)
+    rows = []
+    for track in range(3):
+        for passage in range(6):
+            common = rng.normal(size=41)  # z_w = (a_w + a_w+1) / sqrt 2: neighbours correlate by 0.5
+            z = (common[:-1] + common[1:]) / math.sqrt(2)
+            if passage >= 4:
+                z = np.full(40, -5.0) * (np.arange(40) % 2)  # the monitored passages do not count
+            rows += [{"track_id": track, "window": w, "passage": passage, "z": z[w]} for w in range(40)]
+    scores = pd.DataFrame(rows)
+    assert neighbour_correlation(scores, 4) == pytest.approx(0.5, abs=0.08)
+    assert pair_correlation(scores, DetectorConfig(neighbours=False)) is None
+    assert pair_correlation(scores, DetectorConfig(neighbour_correlation=0.3)) == 0.3
+    assert pair_correlation(scores, DetectorConfig()) == neighbour_correlation(scores, 4)
+    assert neighbour_correlation(scores[scores["window"] == 0], 4) == 0.0  # no pairs
+
+
 def test_true_changes_classify_sections_and_find_the_passage_the_drop_is_reached():
     changes = {(0, 0): [0, 0, -0.1, -0.25, -0.3],   # changed, drop reached at passage 3
                (0, 1): [0, 0, 0, 0, -0.01],         # unchanged (< 2 %)
@@ -99,13 +146,19 @@ def test_the_calibrated_threshold_is_the_lowest_that_keeps_the_false_alarms_at_t
     scores = hand_scores(zs)
     truth = pd.DataFrame({"track_id": 0, "window": list(range(20)) + [99], "kind": ["unchanged"] * 20 + ["changed"],
                           "max_loss": 0.0, "drop_passage": [-1] * 20 + [2]})
-    detector = DetectorConfig(baseline_passages=2, drift=0.5, false_alarm_target=0.05)
+    detector = DetectorConfig(baseline_passages=2, drift=0.5, false_alarm_target=0.05, threshold_step=0.5)
     threshold, curve = calibrate_threshold(scores, truth, detector)
-    # S = w + 1.5: at h the sections with w + 1.5 >= h alarm; 1 of 20 (5 %) at h = 20.0 ... 20.5
+    # S = w + 1.5: at h the sections with w + 1.5 >= h alarm; 1 of 20 (5 %) at h = 19.5 + ... 20.5
     assert threshold == 20.0
     at = {c["threshold"]: c for c in curve}
     assert at[19.5]["false_alarm_rate"] == pytest.approx(2 / 20) and at[20.0]["false_alarm_rate"] == pytest.approx(1 / 20)
     assert at[20.0]["detection_rate"] == 1.0
+    # the finer default grid (step 0.1) finds the lowest such threshold, 19.6
+    fine, curve = calibrate_threshold(scores, truth, DetectorConfig(baseline_passages=2, drift=0.5))
+    assert fine == pytest.approx(19.6) and len(curve) == 291
+    # the curve counts what cusum_flags flags
+    m = evaluate(cusum_flags(scores, 2, 0.5, fine), truth)
+    assert m["false_alarm_rate"] == pytest.approx(1 / 20) and m["detection_rate"] == 1.0
 
 
 def compose_detect(overrides):
@@ -116,6 +169,8 @@ def compose_detect(overrides):
 def test_detect_config_composes_and_bad_values_name_their_key():
     config = build(DetectConfig, compose_detect([]))
     assert config.estimator == "shift" and config.detector.baseline_passages == 4
+    assert config.detector.neighbours is True and config.detector.neighbour_correlation is None
+    assert config.detector.threshold_step == 0.1
     for overrides, message in [
         (["estimator=peek"], r"^estimator = 'peek' is not allowed: one of \['shift', 'model', 'peak', 'label'\]"),
         (["detector.baseline_passages=1"], r"^detector\.baseline_passages = 1 is not allowed: a whole number >= 2"),
@@ -124,6 +179,9 @@ def test_detect_config_composes_and_bad_values_name_their_key():
         (["estimator=model", "model_path=null"], r"^model_path = None is not allowed: a model folder of pipeline\.train"),
         (["detector.false_alarm_target=1.5"], r"^detector\.false_alarm_target = 1\.5 is not allowed"),
         (["+detector.drfit=1"], r"detector\.drfit = .* unknown key.*did you mean 'drift'"),
+        (["detector.neighbour_correlation=1.5"], r"^detector\.neighbour_correlation = 1\.5 is not allowed: .*< 1"),
+        (["detector.neighbours=yes"], r"^detector\.neighbours = .* is not allowed"),
+        (["detector.threshold_step=0"], r"^detector\.threshold_step = 0(\.0)? is not allowed: a number > 0 and <= 5"),
     ]:
         with pytest.raises(ConfigError, match=message):
             build(DetectConfig, compose_detect(overrides))
@@ -162,7 +220,7 @@ def test_too_many_baseline_passages_are_refused_before_any_estimate(tmp_path, mo
     import pipeline.analysis.change_detection as cd
 
     passages = pd.DataFrame({"run_id": range(6), "track_id": [0, 0, 0, 1, 1, 1], "passage": [0, 1, 2] * 2})
-    monkeypatch.setattr(cd, "_check_fleet", lambda root, key: passages)
+    monkeypatch.setattr(cd, "check_fleet", lambda root, key: passages)
     monkeypatch.setattr(cd, "passage_estimates", lambda *a, **k: pytest.fail("estimates computed"))
     with pytest.raises(ConfigError, match=r"^detector\.baseline_passages = 4 is not allowed: fewer than the passages "
                                           r"of every track of .* \(3\)"):

@@ -26,7 +26,7 @@ from conftest_train_helpers import write_synthetic_dataset
 from pipeline.config.checks import ConfigError
 from pipeline.learning import app as T
 from pipeline.learning import evaluate as EV
-from pipeline.learning import features as F
+from pipeline.learning import feature_table as FT
 from pipeline.learning import scoring as S
 from pipeline.learning.estimators import regression_metrics
 
@@ -52,6 +52,9 @@ def data(tmp_path_factory) -> dict[str, Path]:
     return {"train": _dataset(base / "train", 8, 0), "test": _dataset(base / "test", 3, 1),
             "axlebox": _dataset(base / "axlebox", 2, 2, {**MEASURED, "sensor": {**MEASURED["sensor"], "name": "axlebox"}}),
             "old": _dataset(base / "old", 2, 3, {"sim": MEASURED["sim"]}),  # no sensor chain in its config
+            "mix": _dataset(base / "mix", 2, 4, {**MEASURED, "scenario": {"kind": "none", "vehicles": {
+                "locomotive": {"name": "locomotive", "axle_mass_kg": 2400.0}}}}),  # runs of a vehicle mix
+            "no_mix": _dataset(base / "no_mix", 2, 5, {**MEASURED, "scenario": {"kind": "none", "vehicles": {}}}),
             "base": base}
 
 
@@ -130,8 +133,8 @@ def test_neighbour_mean_within_axle_and_reach():
     X = np.array([[0.0], [3.0], [6.0], [10.0], [100.0]])
     axle = np.array([1, 1, 1, 1, 2])
     window = np.array([0, 1, 2, 4, 1])
-    np.testing.assert_allclose(F.neighbour_mean(X, axle, window, 1)[:, 0], [3, 3, 3, 10, 100])
-    np.testing.assert_allclose(F.neighbour_mean(X, axle, window, 2)[:, 0], [4.5, 3, 13 / 3, 6, 100])  # w2: w0, w1, w4
+    np.testing.assert_allclose(FT.neighbour_mean(X, axle, window, 1)[:, 0], [3, 3, 3, 10, 100])
+    np.testing.assert_allclose(FT.neighbour_mean(X, axle, window, 2)[:, 0], [4.5, 3, 13 / 3, 6, 100])  # w2: w0, w1, w4
 
 
 # ------------------------------------------------------------------- train + test dataset
@@ -237,6 +240,13 @@ def test_evaluate_cli_end_to_end(trained, data, tmp_path):
     assert "ridge" in proc.stderr + proc.stdout and str(out) in proc.stderr + proc.stdout
 
 
+def test_an_empty_vehicle_mix_is_no_difference(trained, data, tmp_path):
+    model, _ = trained
+    rep = EV.run(_compose("evaluate", [f"model_path={model}", f"dataset_dir={data['no_mix']}", f"output_root={tmp_path}",
+                                       "name=e", "plots.n_psd_windows=1", "plots.n_runs_along_x=1"]))
+    assert rep["dataset"]["config_differences"] == []
+
+
 def test_evaluate_one_bundle_file_and_name(trained, data, tmp_path):
     model, _ = trained
     rep = EV.run(_compose("evaluate", [f"model_path={model / 'models' / 'physics_calibrated.joblib'}",
@@ -293,6 +303,7 @@ def _without_label(data, tmp_path: Path) -> Path:
     ("other_sensor", "dataset_dir", "it differs in sensor.name: 'ideal' -> 'axlebox'; allow_config_differences=true"),
     ("no_sensor", "dataset_dir", "it differs in sensor.name: 'ideal' -> '<absent>'; sensor.noise_density_ms2_per_rthz: "
                                  "0.0 -> '<absent>'"),
+    ("vehicle_mix", "dataset_dir", "it differs in scenario.vehicles.locomotive.axle_mass_kg: '<absent>' -> 2400.0"),
 ])
 def test_evaluate_refuses_before_any_output(trained, data, tmp_path, case, key, why):
     model, _ = trained
@@ -307,6 +318,8 @@ def test_evaluate_refuses_before_any_output(trained, data, tmp_path, case, key, 
         args["dataset_dir"] = _without_label(data, tmp_path)
     elif case == "other_sensor":
         args["dataset_dir"] = data["axlebox"]
+    elif case == "vehicle_mix":
+        args["dataset_dir"] = data["mix"]
     else:
         args["dataset_dir"] = data["old"]
     out = tmp_path / "out"

@@ -261,3 +261,40 @@ def test_payload_changes_car_body_mass_and_the_measured_wheel_load(tmp_path):
     assert mass[1] - mass[0] == pytest.approx(payload_kg)
     force = [dataset.load(r, columns=["contact_force_n"]).contact_force_n.mean() for r in (empty, loaded)]
     assert force[1] - force[0] == pytest.approx(payload_kg * 9.81 / 4, rel=0.02)
+
+
+def test_irregularity_scale_and_roughness_offset_act_on_their_own_part_and_leave_other_draws_alone(tmp_path):
+    """sim.irregularity_scale multiplies the track irregularity (not the roughness), and
+    sim.roughness_offset_db raises the roughness (not the track): with the other part off,
+    the same seed gives exactly x 2.5 and x 10 (+20 dB) profiles, the same speed, payload and
+    support; a range draws a value per run inside it, recorded in runs.parquet."""
+    def make(name, *overrides):
+        return generate.generate(config(tmp_path / name, "sim.length_m=40", *overrides), progress=False)
+
+    track = ("irregularity.roughness.enabled=false",)
+    rough = ("irregularity.spectrum=none",)
+    pairs = {"track": (make("a", *track), make("b", *track, "sim.irregularity_scale=2.5"), 2.5),
+             "roughness": (make("c", *rough), make("d", *rough, "sim.roughness_offset_db=20"), 10.0)}
+    for part, (base, changed, factor) in pairs.items():
+        runs = [dataset.load_runs(r).set_index("run_id") for r in (base, changed)]
+        for name in ("speed_ms", "payload_kg", "f1_min_hz", "fsim_max_hz"):
+            assert (runs[1][name] == runs[0][name]).all(), (part, name)
+        z = [dataset.load_profiles(r).sort_values(["run_id", "x_m"]).z_irr_m.to_numpy() for r in (base, changed)]
+        assert np.std(z[0]) > 0, part
+        np.testing.assert_allclose(z[1], factor * z[0], rtol=1e-6, err_msg=part)  # stored as float32
+        np.testing.assert_allclose(runs[1].z_irr_rms_m, factor * runs[0].z_irr_rms_m, rtol=1e-9, err_msg=part)
+    both = make("e", *track, "sim.irregularity_scale=2.5", "sim.roughness_offset_db=20")  # the other part is off
+    np.testing.assert_allclose(dataset.load_runs(both).z_irr_rms_m, 2.5 * dataset.load_runs(pairs["track"][0]).z_irr_rms_m,
+                               rtol=1e-9)
+    ranged = make("f", "dataset.n_runs=3", "+sim.irregularity_scale={min: 0.5, max: 2.0, dist: loguniform}",
+                  "+sim.roughness_offset_db={min: -6, max: 6}")
+    runs = dataset.load_runs(ranged)
+    assert runs.irregularity_scale.between(0.5, 2.0).all() and runs.irregularity_scale.nunique() == 3
+    assert runs.roughness_offset_db.between(-6, 6).all() and runs.roughness_offset_db.nunique() == 3
+
+
+@pytest.mark.parametrize("override", ["sim.irregularity_scale=2.0", "sim.roughness_offset_db=3"])
+def test_per_run_irregularity_draws_are_refused_in_a_fleet(tmp_path, override):
+    with pytest.raises(Exception, match=override.split("=")[0]):
+        generate.generate(config(tmp_path, "scenario=fleet", "scenario.n_tracks=1", "scenario.passages=2",
+                                 override), progress=False)

@@ -30,6 +30,8 @@ SCRIPTS = {
     "pipeline-train": "pipeline.learning.app:main",
     "pipeline-validate": "pipeline.analysis.validation:main",
     "pipeline-bench": "pipeline.analysis.bench:main",
+    "pipeline-evaluate": "pipeline.learning.evaluate:main",
+    "pipeline-detect": "pipeline.analysis.change_app:main",
 }
 
 
@@ -103,6 +105,19 @@ def test_wheel_declares_the_console_scripts(wheel: Path):
     entry_points = zipfile.ZipFile(wheel).read(dist_info).decode()
     for name, target in SCRIPTS.items():
         assert f"{name} = {target}" in entry_points
+
+
+def test_every_console_script_target_imports_and_is_callable():
+    """Each [project.scripts] entry of pyproject.toml names a function that exists (a module
+    split must move the entry point along), and SCRIPTS lists them all."""
+    import importlib
+    import tomllib
+
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts == SCRIPTS
+    for name, target in scripts.items():
+        module, _, function = target.partition(":")
+        assert callable(getattr(importlib.import_module(module), function, None)), f"{name} = {target}"
 
 
 def test_installed_package_is_the_wheel_not_the_checkout(installed: Path, tmp_path: Path):

@@ -37,7 +37,7 @@ from fingerprint import dataset_fingerprint
 from pipeline.config.paths import CONF_DIR
 from pipeline.generation.app import generate
 
-TINY_FINGERPRINT = {"runs": "4f29119aee43171c", "signals": "11ec2078ad5dfdbc", "profiles": "b724f9c50b796551"}
+TINY_FINGERPRINT = {"runs": "a0ef0019c0a73447", "signals": "11ec2078ad5dfdbc", "profiles": "b724f9c50b796551"}
 
 
 def test_tiny_dataset_matches_the_reference_fingerprint(tmp_path: Path):

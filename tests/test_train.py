@@ -21,6 +21,7 @@ from pipeline.config.checks import ConfigError
 from pipeline.config.typed import build
 from pipeline.learning import app as T
 from pipeline.learning import estimators as E
+from pipeline.learning import feature_table as FT
 from pipeline.learning import features as F
 from pipeline.learning import windows as W
 from pipeline.learning.schema import TrainConfig
@@ -190,7 +191,7 @@ def test_schema_defaults_match_train_yaml():
 
 def test_build_feature_table(synth_root):
     window = W.WindowConfig(length_m=50.0, hop_m=25.0)
-    X, y, groups, meta = F.build_feature_table(synth_root, "f1_hz", window)
+    X, y, groups, meta = FT.build_feature_table(synth_root, "f1_hz", window)
     names = F.FeatureSpec().names()
     assert X.shape == (len(y), len(names)) == (len(meta), 62)
     assert X.dtype == np.float64 and np.all(np.isfinite(X)) and np.all(np.isfinite(y))
@@ -212,18 +213,39 @@ def test_build_feature_table(synth_root):
     # 2 Hz bins resolve this resonator's broad peak better than the default 256)
     assert np.corrcoef(X[:, names.index("f_centroid_hz")], y)[0, 1] > 0.95
     spec512 = F.FeatureSpec(nperseg=512, context_windows=0)
-    X5, y5, _, _ = F.build_feature_table(synth_root, "f1_hz", window, spec512)
+    X5, y5, _, _ = FT.build_feature_table(synth_root, "f1_hz", window, spec512)
     fp = X5[:, spec512.names().index("f_peak_hz")]
     assert np.corrcoef(fp, y5)[0, 1] > 0.5 and np.median(np.abs(fp - y5)) < 6.0
     # other label
-    _, y2, _, _ = F.build_feature_table(synth_root, "fsim_hz", window)
+    _, y2, _, _ = FT.build_feature_table(synth_root, "fsim_hz", window)
     np.testing.assert_allclose(y2, 0.97 * y, rtol=1e-5)
     # per-axle samples: 4x as many, same windows
-    X4, y4, g4, meta4 = F.build_feature_table(synth_root, "f1_hz", window, F.FeatureSpec(axle_average=False),
+    X4, y4, g4, meta4 = FT.build_feature_table(synth_root, "f1_hz", window, F.FeatureSpec(axle_average=False),
                                               run_ids=[0, 1])
     assert len(meta4) == 4 * int((meta["run_id"] < 2).sum()) and set(meta4["axle"]) == {1, 2, 3, 4}
     assert np.all(np.isfinite(X4))
 
+
+
+def test_use_vehicle_appends_each_run_s_vehicle_and_names_what_is_missing(tmp_path):
+    """features.use_vehicle: the two VEHICLE_FEATURES columns of runs.parquet, per sample's run,
+    after the spectral features (those unchanged); a dataset without them is refused by key."""
+    root = write_synthetic_dataset(tmp_path / "d", n_runs=3, length_m=150.0)
+    window, spec = W.WindowConfig(length_m=50.0, hop_m=25.0), F.FeatureSpec(use_vehicle=True)
+    with pytest.raises(ConfigError, match="features.use_vehicle"):
+        FT.build_feature_table(root, "f1_hz", window, spec)
+    runs = D.load_runs(root)
+    axle_mass = {0: 1200.0, 1: 2400.0, 2: 1350.0}
+    runs["vehicle_axle_mass_kg"] = runs.run_id.map(axle_mass)
+    runs["vehicle_static_axle_load_n"] = runs.run_id.map({0: 1.3e5, 1: 2.1e5, 2: 4.0e4})
+    D.write_runs_table(root, runs.to_dict("records"))
+    X, _, groups, _ = FT.build_feature_table(root, "f1_hz", window, spec)
+    X0, *_ = FT.build_feature_table(root, "f1_hz", window, F.FeatureSpec())
+    names = spec.names()
+    assert names[-2:] == list(F.VEHICLE_FEATURES) and X.shape[1] == X0.shape[1] + 2 == len(names)
+    np.testing.assert_array_equal(X[:, :-2], X0)
+    np.testing.assert_array_equal(X[:, -2], [axle_mass[g] for g in groups])
+    assert set(groups) == {0, 1, 2}
 
 # --------------------------------------------------------------------------- split
 
@@ -284,7 +306,7 @@ def test_end_to_end_outputs(trained, synth_root):
     bundle = joblib.load(out / "model.joblib")
     assert bundle["name"] == m["best_model"] and bundle["feature_names"] == m["feature_names"]
     stored = build(TrainConfig, m["config"])  # the stored config is a valid config
-    X, y, groups, meta = F.build_feature_table(synth_root, stored.label, stored.window, stored.features)
+    X, y, groups, meta = FT.build_feature_table(synth_root, stored.label, stored.window, stored.features)
     mask = np.isin(groups, te)
     np.testing.assert_allclose(bundle["pipeline"].predict(X[mask]), pred[f"pred_{bundle['name']}"])
 

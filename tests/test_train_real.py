@@ -12,7 +12,7 @@ from hydra import compose, initialize_config_dir
 from pipeline.config.typed import build
 from pipeline.generation.app import generate
 from pipeline.learning import app as T
-from pipeline.learning import features as F
+from pipeline.learning import feature_table as FT
 from pipeline.learning.schema import TrainConfig
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
@@ -28,10 +28,10 @@ def test_train_on_generated_dataset(tmp_path):
         tcfg = compose("train", overrides=[f"dataset_dir={root}", f"output_root={tmp_path / 'models'}",
                                            "name=real", "plots.n_psd_windows=1", "split.test_run_ids=[3]",
                                            "test_dataset_dir=null", "learning_curve.n_runs=[]"])
-    ok, _ = F.ok_run_ids(root)
+    ok, _ = FT.ok_run_ids(root)
     assert len(ok) >= 2, f"need >= 2 ok runs, got {ok}"
     config = build(TrainConfig, tcfg)
-    X, y, groups, meta = F.build_feature_table(root, config.label, config.window, config.features)
+    X, y, groups, meta = FT.build_feature_table(root, config.label, config.window, config.features)
     names = config.features.names()
     assert X.shape == (len(y), len(names)) and len(y) > 0 and np.all(np.isfinite(X)) and np.all(np.isfinite(y))
     assert set(groups) == set(ok) and (meta["axle"] == 0).all()

@@ -173,3 +173,23 @@ def test_tiny_locomotive_dataset_with_drawn_vehicles(tmp_path):
     assert ((k1 - 1).abs() <= 0.1 + 1e-12).all() and k1.nunique() == len(runs)
     assert (runs.vehicle_wheelbase_m == nominal.wheelbase_m).all()  # typical keeps the wheelbase
     assert (runs.car_body_mass_kg / nominal.car_body_mass_kg - 1).abs().max() <= 0.05 + 1e-12
+
+
+def test_independent_runs_draw_their_vehicle_from_a_mix(tmp_path):
+    """scenario.vehicles without scenario=fleet: each run of a dataset draws its vehicle by
+    weight (a weight 0 never runs), and records it; fleet-only keys stay refused."""
+    overrides = ["dataset=tiny", f"dataset.root={tmp_path}", "dataset.n_runs=4", "sim.length_m=40",
+                 "+vehicle@scenario.vehicles.locomotive=locomotive",
+                 "+vehicle@scenario.vehicles.freight_wagon_empty=freight_wagon_empty",
+                 "+vehicle@scenario.vehicles.passenger_coach=passenger_coach",
+                 "+scenario.vehicle_weights.passenger_coach=0"]
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        cfg = compose(config_name="generate", overrides=overrides)
+    runs = pd.read_parquet(generate(cfg, progress=False) / "runs.parquet")
+    assert (runs.status == "ok").all()
+    assert set(runs.vehicle_name) == {"locomotive", "freight_wagon_empty"}  # 4 runs: both drawn (seeded)
+    loads = runs.groupby("vehicle_name").vehicle_static_axle_load_n.first() / 1e3
+    assert loads["locomotive"] == pytest.approx(DOCUMENTED["locomotive"][0], rel=2e-3)
+    assert loads["freight_wagon_empty"] == pytest.approx(DOCUMENTED["freight_wagon_empty"][0], rel=2e-3)
+    with pytest.raises(ConfigError, match="scenario.passages"):
+        config("+vehicle@scenario.vehicles.locomotive=locomotive", "scenario.passages=3")

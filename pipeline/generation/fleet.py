@@ -61,11 +61,15 @@ class ScenarioConfig:
     def rules(self):
         if not self.active:
             default = ScenarioConfig()
-            for name in ("n_tracks", "passages", "vehicles", "vehicle_weights", "degradation", "season",
-                         "irregularity_growth_per_year"):
+            for name in ("n_tracks", "passages", "degradation", "season", "irregularity_growth_per_year"):
                 if getattr(self, name) != getattr(default, name):
                     yield name, getattr(self, name), "only with scenario.kind = 'fleet' (scenario=fleet)"
+            yield from self.mix_rules()
             return
+        yield from self.mix_rules()
+
+    def mix_rules(self):
+        """The vehicle mix (any kind: independent runs may draw their vehicle from a mix too)."""
         for name, vehicle in self.vehicles.items():
             if vehicle.name != name:
                 yield f"vehicles.{name}.name", vehicle.name, f"the vehicle's key in scenario.vehicles, {name!r}"
@@ -149,8 +153,9 @@ def plan_track(config, track_id: int, spreading_length_m: float) -> TrackPlan:
 
 
 def passage_vehicle(config, seed: int) -> Vehicle:
-    """The vehicle of a passage: drawn from the mix by weight (child :data:`CHOICE_STREAM` of the
-    run seed), or the configured ``vehicle`` when the mix is empty (nothing is drawn)."""
+    """The vehicle of a passage (or of an independent run): drawn from the mix
+    ``scenario.vehicles`` by weight (child :data:`CHOICE_STREAM` of the run seed), or the
+    configured ``vehicle`` when the mix is empty (nothing is drawn)."""
     scenario = config.scenario
     if not scenario.vehicles:
         return config.vehicle

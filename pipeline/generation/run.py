@@ -15,6 +15,7 @@ what the irregularity excites is flagged (``label_observable``), not rejected.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -36,7 +37,7 @@ from pipeline.generation.vehicles import sample_vehicle, vehicle_rng, vehicle_sc
 from pipeline.physics.elements import mbs_subgrade_frequency
 from pipeline.physics.parameters import Vehicle
 from pipeline.physics.rail import characteristic_length_m
-from pipeline.track.irregularity import max_excitation_frequency_hz, synthesize
+from pipeline.track.irregularity import IrregularitySpec, max_excitation_frequency_hz, synthesize
 from pipeline.track.profile_spec import spread_bounds
 from pipeline.track.profiles import draw, sample_profile
 from pipeline.track.ground_truth import OBSERVABLE_COLUMN, build_track, with_observability
@@ -80,12 +81,24 @@ def loaded_vehicle(vehicle: Vehicle, payload_kg: float) -> Vehicle:
 
 
 def sample_run_conditions(config: GenerateConfig, rng: np.random.Generator) -> dict:
-    """Speed and payload of one run, drawn from the ``sim`` ranges."""
+    """Speed, payload and irregularity scale of one run, drawn from the ``sim`` ranges."""
     sim = config.sim
     speed_kmh = sim.speed_kmh + sim.speed_spread_kmh * rng.uniform(-1.0, 1.0)
     low_kg, high_kg = sim.payload_kg
     payload_kg = float(rng.uniform(low_kg, high_kg)) if high_kg > low_kg else float(low_kg)
-    return {"speed_ms": speed_kmh / 3.6, "speed_kmh": speed_kmh, "payload_kg": payload_kg}
+    scale = float(draw(sim.irregularity_scale, rng))  # drawn after: the draws before keep their values
+    offset_db = float(draw(sim.roughness_offset_db, rng))
+    return {"speed_ms": speed_kmh / 3.6, "speed_kmh": speed_kmh, "payload_kg": payload_kg,
+            "irregularity_scale": scale, "roughness_offset_db": offset_db}
+
+
+def run_irregularity(spec: IrregularitySpec, conditions: dict) -> IrregularitySpec:
+    """The run's irregularity: the track spectrum's amplitude times the drawn
+    ``irregularity_scale``, the rail roughness raised by the drawn ``roughness_offset_db`` [dB]."""
+    roughness = dataclasses.replace(spec.roughness,
+                                    offset_db=spec.roughness.offset_db + conditions["roughness_offset_db"])
+    return dataclasses.replace(spec, amplitude_scale=spec.amplitude_scale * conditions["irregularity_scale"],
+                               roughness=roughness)
 
 
 def sample_speed_profile(spec: SpeedChangeSpec, speed_ms: float, travel_m: float, seed: int) -> SpeedProfile:
@@ -143,7 +156,7 @@ def simulate_run(config: GenerateConfig, seed: int, scalars: dict, root: str | N
     if fleet:
         track_id, passage = passage_of(config.scenario, run_id)
         scalars.update(track_id=track_id, passage=passage)
-    base_vehicle = passage_vehicle(config, seed) if fleet else config.vehicle
+    base_vehicle = passage_vehicle(config, seed)  # the configured vehicle, or one of scenario.vehicles
     vehicle = sample_vehicle(loaded_vehicle(base_vehicle, conditions["payload_kg"]), config.vehicle_tolerance,
                              vehicle_rng(seed))
     scalars.update(vehicle_scalars(vehicle))
@@ -193,7 +206,8 @@ def simulate_run(config: GenerateConfig, seed: int, scalars: dict, root: str | N
         x_irr, z_irr = plan.irregularity[0], plan.irregularity[1] * state.irregularity_factor
     else:
         margin = 2.0 * spec.wavelength_min_m + 1.0
-        x_irr, z_irr = synthesize(spec, length_m - x_start + 2 * margin, None, rng_irregularity)
+        x_irr, z_irr = synthesize(run_irregularity(spec, conditions), length_m - x_start + 2 * margin, None,
+                                  rng_irregularity)
         x_irr = x_irr + x_start - margin
 
     profile_columns = {name: track.columns[name] for name in PROFILE_OUTPUT}

@@ -59,6 +59,10 @@ class SimConfig:
     speed_spread_kmh: float = number(0.0, ge=0, doc="per-run speed uniform in speed_kmh +- spread [km/h]")
     payload_kg: List[float] = field(default_factory=lambda: [0.0, 0.0],
                                     metadata={"doc": "per-run passenger load on the car body, [min, max] [kg]"})
+    irregularity_scale: Any = spread(1.0, gt=0, le=10, doc="per-run factor on the track irregularity's amplitude "
+                                     "(not the rail roughness), a number or {min, max[, dist]} [-]")
+    roughness_offset_db: Any = spread(0.0, ge=-40, le=40, doc="per-run level added to the rail roughness, a number "
+                                      "or {min, max} [dB]")
     length_m: float = number(500.0, gt=0, le=MAX_LENGTH_M, doc="track section per run [m]")
     lead_in_m: float = number(20.0, ge=0, le=1000, doc="run-in before x = 0 [m]")
     step_s: Any = one_of_or_number("auto", ("auto",), ge=1e-5, le=MAX_STEP_S, doc="solver step [s] or auto")
@@ -164,6 +168,10 @@ class GenerateConfig:
             for key, value, allowed in self.vehicle_tolerance.vehicle_rules(vehicle):
                 yield f"vehicle_tolerance.{key}", value, allowed
         yield from self.scenario.track_rules(self.dataset.n_runs, self.sim.length_m)
+        for key, neutral in (("irregularity_scale", 1.0), ("roughness_offset_db", 0.0)):
+            if self.scenario.active and spread_bounds(getattr(self.sim, key)) != (neutral, neutral):
+                yield (f"sim.{key}", getattr(self.sim, key), f"{neutral:g} with scenario=fleet (a track keeps its "
+                       "irregularity; scenario.irregularity_growth_per_year grows it)")
         for key, value, allowed in self.profile.track_rules(self.sim.length_m, self.infrastructure.poisson_ratio):
             yield f"profile.{key}", value, allowed
         limits = self.profile.f1_limits_hz

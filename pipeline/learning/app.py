@@ -60,7 +60,8 @@ from pipeline.config.typed import build, to_plain
 from pipeline.learning.bundle import check_fit, dataset_fit, fit_config
 from pipeline.learning.estimators import Evaluation, build_models, fit_and_evaluate, split_runs
 from pipeline.learning.evaluation import score_models, write_evaluation
-from pipeline.learning.features import OBSERVABLE, build_feature_table, usable_runs
+from pipeline.learning.feature_table import build_feature_table, usable_runs
+from pipeline.learning.features import OBSERVABLE
 from pipeline.learning.plots import plot_learning_curve, plot_psd_windows, plot_scatter
 from pipeline.learning.report import json_text, versions
 from pipeline.learning.schema import BASELINES, TrainConfig

@@ -7,7 +7,8 @@ window and feature settings its inputs were computed with) and ``dataset`` (``pa
 
 A dataset *fits* a model when its signals hold the model's label and input columns and it was
 measured like the training data: equal :data:`FIT_KEYS` of the dataset config (sample rate,
-sensor chain, vehicle, track set, element diameters; these decide what the spectra mean).
+sensor chain, vehicle or vehicle mix, track set, element diameters; these decide what the
+spectra mean).
 The track conditions (support profile, irregularity, speed, payload, seed, run count) may
 differ: scoring on other conditions is what evaluation is for.
 """
@@ -31,7 +32,7 @@ __all__ = ["FIT_KEYS", "BUNDLE_KEYS", "INPUT_COLUMNS", "fit_config", "dataset_fi
 log = logging.getLogger(__name__)
 
 #: dataset config keys (meta/info.json ``config``) that must be equal for a model's features to mean the same
-FIT_KEYS = ("sim.output_rate_hz", "sensor", "vehicle", "infrastructure", "modeling")
+FIT_KEYS = ("sim.output_rate_hz", "sensor", "vehicle", "scenario.vehicles", "infrastructure", "modeling")
 BUNDLE_KEYS = ("name", "pipeline", "feature_names", "label", "window", "features")
 #: signal columns the features are computed from
 INPUT_COLUMNS = ("t_s", "x_m", "acc_ms2")
@@ -48,7 +49,7 @@ def fit_config(config: dict) -> dict[str, Any]:
         node: Any = config or {}
         for part in key.split("."):
             node = node.get(part, _ABSENT) if isinstance(node, dict) else _ABSENT
-        if node is not _ABSENT:
+        if node is not _ABSENT and node != {}:  # an empty vehicle mix: the runs use ``vehicle``
             parts[key] = node
     if not parts:
         return {}

@@ -31,7 +31,7 @@ from pipeline.config.app import run_app
 from pipeline.config.typed import build, to_plain
 from pipeline.learning.bundle import bundle_specs, check_fit, dataset_fit, load_bundles
 from pipeline.learning.evaluation import score_models, write_evaluation
-from pipeline.learning.features import build_feature_table, usable_runs
+from pipeline.learning.feature_table import build_feature_table, usable_runs
 from pipeline.learning.report import versions
 from pipeline.learning.schema import EvaluateConfig
 from pipeline.learning.scoring import observable_mask

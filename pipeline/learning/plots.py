@@ -11,7 +11,8 @@ import numpy as np
 import pandas as pd
 
 from pipeline import storage as D
-from pipeline.learning.features import FeatureSpec, mean_psd, sleeper_spacing_m
+from pipeline.learning.feature_table import sleeper_spacing_m
+from pipeline.learning.features import FeatureSpec, mean_psd
 
 __all__ = ["plot_scatter", "plot_psd_windows", "plot_along_x", "plot_band_errors", "plot_learning_curve"]
 

@@ -175,6 +175,10 @@ RUN_SCALARS: dict[str, tuple[str, str, str]] = {
     "step_s": ("float64", "s", "integration time step used"),
     "solver": ("string", "-", "time integration settings (solver.name: fast, reference or custom)"),
     "irregularity_spectrum": ("string", "-", "german_low, german_high, fra or none"),
+    "irregularity_scale": ("float64", "-", "factor on the amplitude of the run's track irregularity, not its "
+                           "roughness (drawn from sim.irregularity_scale; 1 in a fleet)"),
+    "roughness_offset_db": ("float64", "dB", "level added to the run's rail roughness (drawn from "
+                            "sim.roughness_offset_db; 0 in a fleet)"),
     "z_irr_rms_m": ("float64", "m", "RMS of the synthesized irregularity over the whole passage"),
     "f1_min_hz": ("float64", "Hz", "smallest f1 over the profile grid"),
     "f1_max_hz": ("float64", "Hz", "largest f1 over the profile grid"),

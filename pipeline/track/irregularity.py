@@ -160,6 +160,8 @@ class IrregularitySpec:
     wavelength_min_m: float = number(0.2, gt=0, doc="shortest synthesized wavelength [m]")
     wavelength_max_m: float = number(150.0, gt=0, doc="longest synthesized wavelength [m]")
     dx_m: float = number(0.025, gt=0, doc="profile grid [m]")
+    amplitude_scale: float = number(1.0, gt=0, le=10, doc="factor on the track spectrum's amplitude (its PSD "
+                                    "times the square), not on the roughness [-]")
     roughness: RoughnessSpec = field(default_factory=RoughnessSpec)
 
     def rules(self):
@@ -214,17 +216,17 @@ def iso3095_roughness_psd(omega_radpm, offset_db: float = 0.0):
 
 
 def psd(spec: IrregularitySpec, omega_radpm):
-    """Target one-sided PSD [m^2/(rad/m)] at Omega [rad/m]: track + roughness, zero
-    outside the band [2 pi / wavelength_max_m, 2 pi / wavelength_min_m]."""
+    """Target one-sided PSD [m^2/(rad/m)] at Omega [rad/m]: track (times
+    ``amplitude_scale`` squared) + roughness (``offset_db``), zero outside the band [2 pi / wavelength_max_m, 2 pi / wavelength_min_m]."""
     w = np.asarray(omega_radpm, dtype=float)
     lo, hi = spec.omega_band_radpm
     inband = (w >= lo) & (w <= hi)
     wb = np.where(inband, w, lo)  # keeps FRA finite at Omega = 0
     s = np.zeros_like(wb)
     if spec.spectrum in GERMAN_AV_M_RAD:
-        s = s + german_psd(wb, GERMAN_AV_M_RAD[spec.spectrum])
+        s = s + german_psd(wb, GERMAN_AV_M_RAD[spec.spectrum]) * spec.amplitude_scale**2
     elif spec.spectrum == "fra":
-        s = s + fra_psd(wb, spec.fra_class)
+        s = s + fra_psd(wb, spec.fra_class) * spec.amplitude_scale**2
     if spec.roughness.enabled:
         s = s + iso3095_roughness_psd(wb, spec.roughness.offset_db)
     return np.where(inband, s, 0.0)

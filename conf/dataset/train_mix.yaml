@@ -1,0 +1,24 @@
+# @package _global_
+# Training data for a model that must work on other vehicles and tracks (docs/training.md,
+# "Other vehicles and tracks"): train_small's conditions, but each run draws its vehicle
+# from a mix (passenger coach, empty freight wagon, locomotive; each within the wide
+# tolerances of vehicle_tolerance=wide), the amplitude of its track irregularity (x 0.5-2,
+# log-uniform) and its rail roughness level (+-6 dB): domain randomization. The loaded
+# freight wagon and the German high-disturbance class are left out: dataset=test_shift
+# tests on them. 1024 runs of 500 m, about 14 minutes on 2 cores, ~2.5 GB
+defaults:
+  - train_small
+  - /vehicle@scenario.vehicles.passenger_coach: passenger_coach
+  - /vehicle@scenario.vehicles.freight_wagon_empty: freight_wagon_empty
+  - /vehicle@scenario.vehicles.locomotive: locomotive
+  - override /vehicle_tolerance: wide
+  - _self_
+
+dataset:
+  name: train_mix
+  n_runs: 1024
+  seed: 41
+  overwrite: false
+sim:
+  irregularity_scale: {min: 0.5, max: 2.0, dist: loguniform}
+  roughness_offset_db: {min: -6.0, max: 6.0}
