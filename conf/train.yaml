@@ -66,7 +66,7 @@ split:
 # every learned model refitted on n random training runs (repeats draws each; all runs once),
 # scored on the held-out runs and the test dataset -> learning_curve.png
 learning_curve:
-  n_runs: [8, 16, 32, 64, 128, 256]   # [] : off
+  n_runs: [8, 16, 32, 64, 128, 256, 512]   # [] : off
   repeats: 2
 
 plots:

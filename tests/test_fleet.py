@@ -87,6 +87,7 @@ def test_fleet_preset_composes_the_vehicle_mix_and_validates():
     (["dataset=fleet_small", "scenario.season.amplitude=1.5"],
      r"^scenario\.season\.amplitude = 1\.5 is not allowed: a number >= 0 and < 1$"),
     (["scenario.passages=3"], r"^scenario\.passages = 3 is not allowed: only with scenario\.kind = 'fleet'"),
+    (["scenario.interval_days=3"], r"^scenario\.interval_days = 3 is not allowed: only with scenario\.kind = 'fleet'"),
     (["scenario.kind=convoy"], r"^scenario\.kind = 'convoy' is not allowed: one of \['none', 'fleet'\]"),
     (["sim.speed_change.acceleration_ms2=0"],
      r"^sim\.speed_change\.acceleration_ms2 = 0\.0 is not allowed: a number > 0 and <= 2$"),

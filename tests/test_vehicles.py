@@ -5,6 +5,7 @@ inside its tolerances, is reproducible, draws nothing when off, and bad toleranc
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -185,9 +186,17 @@ def test_independent_runs_draw_their_vehicle_from_a_mix(tmp_path):
                  "+scenario.vehicle_weights.passenger_coach=0"]
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose(config_name="generate", overrides=overrides)
-    runs = pd.read_parquet(generate(cfg, progress=False) / "runs.parquet")
+    root = generate(cfg, progress=False)
+    runs = pd.read_parquet(root / "runs.parquet")
     assert (runs.status == "ok").all()
-    assert set(runs.vehicle_name) == {"locomotive", "freight_wagon_empty"}  # 4 runs: both drawn (seeded)
+    assert set(runs.vehicle_name) == {"locomotive", "freight_wagon_empty"}
+    # the mix is part of the data's identity: recorded in meta/info.json, and a resume with another mix is refused
+    recorded = json.loads((root / "meta" / "info.json").read_text())["config"]["scenario"]
+    assert sorted(recorded["vehicles"]) == ["freight_wagon_empty", "locomotive", "passenger_coach"]
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        other = compose(config_name="generate", overrides=[*overrides[:-1], "+scenario.vehicle_weights.locomotive=0"])
+    with pytest.raises(Exception, match="another configuration"):
+        generate(other, progress=False)  # 4 runs: both drawn (seeded)
     loads = runs.groupby("vehicle_name").vehicle_static_axle_load_n.first() / 1e3
     assert loads["locomotive"] == pytest.approx(DOCUMENTED["locomotive"][0], rel=2e-3)
     assert loads["freight_wagon_empty"] == pytest.approx(DOCUMENTED["freight_wagon_empty"][0], rel=2e-3)

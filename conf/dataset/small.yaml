@@ -1,5 +1,5 @@
 # @package _global_
-# make dataset: 8 runs of 500 m, a few minutes on 2 cores
+# make dataset: 8 runs of 500 m, about 20 s on 2 cores
 dataset:
   name: small
   n_runs: 8

@@ -19,6 +19,8 @@ dataset:
   n_runs: 1024
   seed: 41
   overwrite: false
+  allow_failures: true   # a rare draw is infeasible (Eq 7 has no diameter for a heavy wide-tolerance axle
+                         # on stiff soil: 1 of 2048 runs with seed 41): recorded as failed, the others are kept
 sim:
   irregularity_scale: {min: 0.5, max: 2.0, dist: loguniform}
   roughness_offset_db: {min: -6.0, max: 6.0}

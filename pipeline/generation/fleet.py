@@ -61,7 +61,8 @@ class ScenarioConfig:
     def rules(self):
         if not self.active:
             default = ScenarioConfig()
-            for name in ("n_tracks", "passages", "degradation", "season", "irregularity_growth_per_year"):
+            for name in ("n_tracks", "passages", "interval_days", "degradation", "season",
+                         "irregularity_growth_per_year"):
                 if getattr(self, name) != getattr(default, name):
                     yield name, getattr(self, name), "only with scenario.kind = 'fleet' (scenario=fleet)"
             yield from self.mix_rules()

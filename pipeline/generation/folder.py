@@ -73,7 +73,8 @@ def staging_dir(folder: Path) -> Path:
 
 
 #: options that are off leave a dataset's identity as it was before they existed (resume, fit checks)
-_OFF = {("scenario",): lambda v: v.get("kind") == "none", ("sim", "speed_change"): lambda v: v.get("count") == 0}
+_OFF = {("scenario",): lambda v: v.get("kind") == "none" and not v.get("vehicles"),  # a vehicle mix is data
+        ("sim", "speed_change"): lambda v: v.get("count") == 0}
 
 
 def data_config(plain: dict) -> dict:
