@@ -168,12 +168,12 @@ def test_the_season_is_a_yearly_cosine_stiffest_on_its_peak_day():
 def test_vehicle_choice_follows_the_weights_and_a_zero_weight_leaves_a_vehicle_out():
     config = config_of(["dataset=fleet_small", "scenario.vehicle_weights.locomotive=0",
                         "scenario.vehicle_weights.passenger_coach=3"])
-    names = [fleet.passage_vehicle(config, seed).name for seed in range(400)]
+    names = [fleet.run_vehicle(config, seed).name for seed in range(400)]
     counts = pd.Series(names).value_counts()
     assert "locomotive" not in counts
     assert counts["passenger_coach"] / len(names) == pytest.approx(3 / 5, abs=0.08)
     default = config_of([])
-    assert fleet.passage_vehicle(default, 1) is default.vehicle  # no mix: the configured vehicle, nothing drawn
+    assert fleet.run_vehicle(default, 1) is default.vehicle  # no mix: the configured vehicle, nothing drawn
 
 
 # ------------------------------------------------------------------- speed along a run

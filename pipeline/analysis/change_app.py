@@ -24,7 +24,7 @@ from omegaconf import DictConfig
 
 from pipeline.analysis import change_detection as estimates
 from pipeline.analysis.change_detection import SECTION
-from pipeline.analysis.change_detector import (calibrate_threshold, cusum_flags, cusum_paths, evaluate,
+from pipeline.analysis.change_detector import (calibrate_threshold, cusum_paths, evaluate, first_alarms,
                                                pair_correlation, relative_scores, true_changes)
 from pipeline.analysis.change_report import markdown, plot_detection_map, plot_tracks
 from pipeline.analysis.change_schema import DetectConfig
@@ -64,15 +64,16 @@ def run(cfg: DictConfig | dict) -> dict[str, Any]:
     if config.calibration_dir:
         cal_scores, cal_truth, _ = _scored(Path(config.calibration_dir), config, "calibration_dir")
         cal_rho = pair_correlation(cal_scores, det)
-        threshold, curve = calibrate_threshold(cal_scores, cal_truth, det, cal_rho)
+        cal_cusum = cusum_paths(cal_scores, b, drift, cal_rho, det.z_clip)
+        threshold, curve = calibrate_threshold(cal_scores, cal_truth, det, cal_rho, cal_cusum)
         source = f"calibrated on {config.calibration_dir}: false alarms <= {det.false_alarm_target:g}"
-        calibration = evaluate(cusum_flags(cal_scores, b, drift, threshold, cal_rho, det.z_clip), cal_truth)
+        calibration = evaluate(first_alarms(cal_scores, cal_cusum, threshold), cal_truth)
         log.info("threshold %g (calibration: %.1f %% false alarms, %.1f %% detected)", threshold,
                  100 * calibration["false_alarm_rate"], 100 * calibration["detection_rate"])
     scores, truth, window = _scored(Path(config.dataset_dir), config, "dataset_dir")
     rho = pair_correlation(scores, det)
-    flags = cusum_flags(scores, b, drift, threshold, rho, det.z_clip)
     scores["cusum"] = cusum_paths(scores, b, drift, rho, det.z_clip)
+    flags = first_alarms(scores, scores["cusum"], threshold)
     heldout = evaluate(flags, truth)
     plain = asdict(config)
     plain.pop("paths", None)

@@ -37,7 +37,7 @@ from pipeline.analysis.change_detection import SECTION
 from pipeline.analysis.change_schema import DetectorConfig, EvaluationConfig
 
 __all__ = ["LOSS_CLASSES", "thresholds", "relative_scores", "neighbour_correlation", "pair_correlation",
-           "cusum_paths", "cusum_flags", "true_changes", "evaluate", "calibrate_threshold"]
+           "cusum_paths", "cusum_flags", "first_alarms", "true_changes", "evaluate", "calibrate_threshold"]
 
 #: classes of the final loss of E of the changed sections, for the detection rate by loss
 LOSS_CLASSES = ((0.2, 0.25), (0.25, 0.3), (0.3, 1.0))
@@ -129,9 +129,14 @@ def cusum_flags(scores: pd.DataFrame, baseline_passages: int, drift: float, thre
                 neighbour_rho: float | None = None, z_clip: float = math.inf) -> pd.DataFrame:
     """Per (track, window) after the baseline: the first passage whose alarm statistic
     (:func:`cusum_paths`) reaches ``threshold`` (``flag_passage``, -1: never); one row per section."""
-    monitored = scores[scores["passage"] >= baseline_passages]
-    s = cusum_paths(monitored, baseline_passages, drift, neighbour_rho, z_clip)
-    hit = monitored[s >= threshold].groupby(SECTION)["passage"].min()
+    return first_alarms(scores, cusum_paths(scores, baseline_passages, drift, neighbour_rho, z_clip), threshold)
+
+
+def first_alarms(scores: pd.DataFrame, cusum: pd.Series, threshold: float) -> pd.DataFrame:
+    """:func:`cusum_flags` from the alarm statistic ``cusum`` of :func:`cusum_paths` (NaN on the
+    baseline passages, which are not monitored)."""
+    monitored = scores[cusum.notna()]
+    hit = monitored[cusum[monitored.index] >= threshold].groupby(SECTION)["passage"].min()
     sections = monitored[SECTION].drop_duplicates().sort_values(SECTION, ignore_index=True)
     first = hit.reindex(pd.MultiIndex.from_frame(sections)).fillna(-1).astype(np.int64).to_numpy()
     return sections.assign(flag_passage=first)
@@ -185,14 +190,15 @@ def evaluate(flags: pd.DataFrame, truth: pd.DataFrame) -> dict[str, Any]:
 
 
 def calibrate_threshold(scores: pd.DataFrame, truth: pd.DataFrame, detector: DetectorConfig,
-                        neighbour_rho: float | None = None) -> tuple[float, list]:
+                        neighbour_rho: float | None = None, cusum: pd.Series | None = None) -> tuple[float, list]:
     """The smallest threshold of :func:`thresholds` whose false-alarm rate on ``scores``
     (calibration tracks) is at most ``detector.false_alarm_target``; and the whole curve
-    (a section alarms at ``h`` when its largest statistic reaches ``h``, as :func:`cusum_flags`)."""
-    b = detector.baseline_passages
-    monitored = scores[scores["passage"] >= b]
-    peak = (monitored[SECTION].assign(peak=cusum_paths(monitored, b, detector.drift, neighbour_rho, detector.z_clip))
-            .groupby(SECTION, as_index=False)["peak"].max())
+    (a section alarms at ``h`` when its largest statistic reaches ``h``, as :func:`cusum_flags`).
+    ``cusum``: the statistic of :func:`cusum_paths` when already computed."""
+    if cusum is None:
+        cusum = cusum_paths(scores, detector.baseline_passages, detector.drift, neighbour_rho, detector.z_clip)
+    monitored = scores[cusum.notna()]
+    peak = monitored[SECTION].assign(peak=cusum[monitored.index]).groupby(SECTION, as_index=False)["peak"].max()
     both = truth.merge(peak, on=SECTION)
     unchanged = both.loc[both["kind"] == "unchanged", "peak"].to_numpy(float)
     changed = both.loc[both["kind"] == "changed", "peak"].to_numpy(float)

@@ -28,7 +28,7 @@ from pipeline.track.irregularity import synthesize
 from pipeline.track.profiles import SupportProfile, draw, sample_profile
 
 __all__ = ["SCENARIOS", "ScenarioConfig", "CHOICE_STREAM", "TRACK_STREAMS", "passage_of", "track_seed_sequence",
-           "TrackPlan", "plan_track", "passage_vehicle", "PassageState", "passage_state", "irregularity_extent_m"]
+           "TrackPlan", "plan_track", "run_vehicle", "PassageState", "passage_state", "irregularity_extent_m"]
 
 SCENARIOS = ("none", "fleet")
 #: child of the run seed that chooses the passage's vehicle (children 0-4: conditions,
@@ -65,12 +65,7 @@ class ScenarioConfig:
                          "irregularity_growth_per_year"):
                 if getattr(self, name) != getattr(default, name):
                     yield name, getattr(self, name), "only with scenario.kind = 'fleet' (scenario=fleet)"
-            yield from self.mix_rules()
-            return
-        yield from self.mix_rules()
-
-    def mix_rules(self):
-        """The vehicle mix (any kind: independent runs may draw their vehicle from a mix too)."""
+        # the vehicle mix, of any kind: independent runs may draw their vehicle from a mix too
         for name, vehicle in self.vehicles.items():
             if vehicle.name != name:
                 yield f"vehicles.{name}.name", vehicle.name, f"the vehicle's key in scenario.vehicles, {name!r}"
@@ -153,8 +148,8 @@ def plan_track(config, track_id: int, spreading_length_m: float) -> TrackPlan:
     return TrackPlan(int(track_id), profile, (x_irr + x_lo, z_irr), times, sections, season)
 
 
-def passage_vehicle(config, seed: int) -> Vehicle:
-    """The vehicle of a passage (or of an independent run): drawn from the mix
+def run_vehicle(config, seed: int) -> Vehicle:
+    """The vehicle of a run (a passage in a fleet, or an independent run): drawn from the mix
     ``scenario.vehicles`` by weight (child :data:`CHOICE_STREAM` of the run seed), or the
     configured ``vehicle`` when the mix is empty (nothing is drawn)."""
     scenario = config.scenario

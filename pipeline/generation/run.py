@@ -31,7 +31,7 @@ import numpy as np
 from pipeline import storage as dataset
 from pipeline.storage.atomic import atomic_write
 from pipeline.simulation.drive_by import DriveBySettings, SpeedProfile, axle_schedule, choose_step, simulate_drive_by
-from pipeline.generation.fleet import passage_of, passage_state, passage_vehicle, plan_track
+from pipeline.generation.fleet import passage_of, passage_state, plan_track, run_vehicle
 from pipeline.generation.schema import GenerateConfig, SpeedChangeSpec
 from pipeline.generation.vehicles import sample_vehicle, vehicle_rng, vehicle_scalars
 from pipeline.physics.elements import mbs_subgrade_frequency
@@ -81,7 +81,7 @@ def loaded_vehicle(vehicle: Vehicle, payload_kg: float) -> Vehicle:
 
 
 def sample_run_conditions(config: GenerateConfig, rng: np.random.Generator) -> dict:
-    """Speed, payload and irregularity scale of one run, drawn from the ``sim`` ranges."""
+    """Speed, payload, irregularity scale and roughness offset of one run, drawn from the ``sim`` ranges."""
     sim = config.sim
     speed_kmh = sim.speed_kmh + sim.speed_spread_kmh * rng.uniform(-1.0, 1.0)
     low_kg, high_kg = sim.payload_kg
@@ -156,7 +156,7 @@ def simulate_run(config: GenerateConfig, seed: int, scalars: dict, root: str | N
     if fleet:
         track_id, passage = passage_of(config.scenario, run_id)
         scalars.update(track_id=track_id, passage=passage)
-    base_vehicle = passage_vehicle(config, seed)  # the configured vehicle, or one of scenario.vehicles
+    base_vehicle = run_vehicle(config, seed)  # the configured vehicle, or one of scenario.vehicles
     vehicle = sample_vehicle(loaded_vehicle(base_vehicle, conditions["payload_kg"]), config.vehicle_tolerance,
                              vehicle_rng(seed))
     scalars.update(vehicle_scalars(vehicle))

@@ -59,7 +59,7 @@ from pipeline.config.checks import config_error
 from pipeline.config.typed import build, to_plain
 from pipeline.learning.bundle import check_fit, dataset_fit, fit_config
 from pipeline.learning.estimators import Evaluation, build_models, fit_and_evaluate, split_runs
-from pipeline.learning.evaluation import score_models, write_evaluation
+from pipeline.learning.evaluation import log_scores, score_dataset, write_evaluation
 from pipeline.learning.feature_table import build_feature_table, usable_runs
 from pipeline.learning.features import OBSERVABLE
 from pipeline.learning.plots import plot_learning_curve, plot_psd_windows, plot_scatter
@@ -147,21 +147,15 @@ def _write_outputs(tmp: Path, config: TrainConfig, metrics: dict, ev: Evaluation
 
 def _score_test_dataset(config: TrainConfig, test: Path, ok: list[int], models: dict[str, Any]) -> dict[str, Any]:
     """Features, predictions and scores of every model on the test dataset (kept for writing)."""
-    X, y, groups, meta = build_feature_table(test, config.label, config.window, config.features, run_ids=ok,
-                                             n_jobs=config.n_jobs)
-    meta["label"] = y
-    preds, scores = score_models(models, X, y, meta, config.band_width_hz)
-    obs = observable_mask(meta)
+    scored = score_dataset(models, test, config.label, config.window, config.features, ok, config.n_jobs,
+                           config.band_width_hz)
     name = dataset_fit(test)[2] or test.name
-    for n, sc in scores.items():
-        o, ob = sc["overall"], sc["observable"]
-        log.info("%-20s test dataset %s: MAE %.3f Hz  R2 %s%s", n, name, o["mae_hz"],
-                 "n/a" if o["r2"] is None else f"{o['r2']:.3f}",
-                 "" if not ob or ob["r2"] is None else f"  (observable: MAE {ob['mae_hz']:.3f} Hz, R2 {ob['r2']:.3f})")
-    return {"X": X, "y": y, "meta": meta, "preds": preds, "scores": scores, "obs": obs, "name": name,
-            "summary": {"path": str(test), "name": name, "n_runs_used": int(len(np.unique(groups))),
-                        "n_windows": int(len(y)), "n_windows_observable": None if obs is None else int(obs.sum()),
-                        "folder": TEST_FOLDER, "models": scores}}
+    log_scores(scored["scores"], f"test dataset {name}")
+    obs = scored["obs"]
+    return {**scored, "name": name,
+            "summary": {"path": str(test), "name": name, "n_runs_used": int(len(np.unique(scored["groups"]))),
+                        "n_windows": int(len(scored["y"])), "n_windows_observable": None if obs is None else int(obs.sum()),
+                        "folder": TEST_FOLDER, "models": scored["scores"]}}
 
 
 def _learning_curve(config: TrainConfig, models: dict[str, Any], X: np.ndarray, y: np.ndarray, groups: np.ndarray,

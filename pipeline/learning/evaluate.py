@@ -30,11 +30,10 @@ import numpy as np
 from pipeline.config.app import run_app
 from pipeline.config.typed import build, to_plain
 from pipeline.learning.bundle import bundle_specs, check_fit, dataset_fit, load_bundles
-from pipeline.learning.evaluation import score_models, write_evaluation
-from pipeline.learning.feature_table import build_feature_table, usable_runs
+from pipeline.learning.evaluation import log_scores, score_dataset, write_evaluation
+from pipeline.learning.feature_table import usable_runs
 from pipeline.learning.report import versions
 from pipeline.learning.schema import EvaluateConfig
-from pipeline.learning.scoring import observable_mask
 from pipeline.storage.atomic import atomic_dir
 
 __all__ = ["default_name", "run", "main"]
@@ -65,10 +64,9 @@ def run(cfg: Any) -> dict[str, Any]:
                       config.allow_config_differences, "; allow_config_differences=true scores it anyway")
     out = Path(config.output_root) / (config.name or default_name(config.model_path, config.dataset_dir))
 
-    X, y, groups, meta = build_feature_table(root, label, window, spec, run_ids=ok, n_jobs=config.n_jobs)
-    meta["label"] = y
-    preds, scores = score_models({n: b["pipeline"] for n, b in bundles.items()}, X, y, meta, config.band_width_hz)
-    obs = observable_mask(meta)
+    scored = score_dataset({n: b["pipeline"] for n, b in bundles.items()}, root, label, window, spec, ok,
+                           config.n_jobs, config.band_width_hz)
+    y, groups, meta, preds, scores, obs = (scored[k] for k in ("y", "groups", "meta", "preds", "scores", "obs"))
     _, _, ds_name = dataset_fit(root)
     report = {
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -89,11 +87,7 @@ def run(cfg: Any) -> dict[str, Any]:
     with atomic_dir(out) as tmp:
         report = write_evaluation(tmp, report, y, meta, preds, scores, label, main, config.plots,
                                   f"{ds_name or root.name} (never trained on)", root, spec)
-    for n, s in scores.items():
-        o, ob = s["overall"], s["observable"]
-        log.info("%-20s %s: MAE %.3f Hz  RMSE %.3f Hz  R2 %s%s", n, ds_name, o["mae_hz"], o["rmse_hz"],
-                 "n/a" if o["r2"] is None else f"{o['r2']:.3f}",
-                 "" if not ob or ob["r2"] is None else f"  (observable: R2 {ob['r2']:.3f}, MAE {ob['mae_hz']:.3f} Hz)")
+    log_scores(scores, ds_name or root.name)
     log.info("evaluated %s on %s (%d windows, %.1f s) -> %s", main, root, len(y), time.perf_counter() - t_start, out)
     return report
 

@@ -14,6 +14,7 @@ The folder (written inside :func:`pipeline.storage.atomic.atomic_dir` by the cal
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -21,12 +22,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from pipeline.learning.feature_table import build_feature_table
 from pipeline.learning.features import FeatureSpec
 from pipeline.learning.plots import plot_along_x, plot_band_errors, plot_psd_windows, plot_scatter
 from pipeline.learning.report import json_text
 from pipeline.learning.scoring import observable_mask, score
 
-__all__ = ["FIGURES", "score_models", "runs_to_plot", "write_evaluation"]
+__all__ = ["FIGURES", "score_models", "score_dataset", "log_scores", "runs_to_plot", "write_evaluation"]
+
+log = logging.getLogger(__name__)
 
 FIGURES = ("pred_vs_true.png", "error_vs_true.png", "error_along_x.png", "error_by_band.png", "psd_windows.png")
 
@@ -37,6 +41,27 @@ def score_models(models: Mapping[str, Any], X: np.ndarray, y: np.ndarray, meta: 
     obs = observable_mask(meta)
     preds = {n: np.asarray(m.predict(X), dtype=np.float64) for n, m in models.items()}
     return preds, {n: score(y, p, obs, band_width_hz) for n, p in preds.items()}
+
+
+def score_dataset(models: Mapping[str, Any], root: Path, label: str, window: Any, spec: FeatureSpec,
+                  run_ids: list[int], n_jobs: int, band_width_hz: float) -> dict[str, Any]:
+    """The feature table of the runs ``run_ids`` of ``root`` and :func:`score_models` on it:
+    ``X``, ``y``, ``groups``, ``meta`` (with a ``label`` column = ``y``), ``preds``, ``scores``
+    and ``obs`` (:func:`~pipeline.learning.scoring.observable_mask`)."""
+    X, y, groups, meta = build_feature_table(root, label, window, spec, run_ids=run_ids, n_jobs=n_jobs)
+    meta["label"] = y
+    preds, scores = score_models(models, X, y, meta, band_width_hz)
+    return {"X": X, "y": y, "groups": groups, "meta": meta, "preds": preds, "scores": scores,
+            "obs": observable_mask(meta)}
+
+
+def log_scores(scores: Mapping[str, dict], where: str) -> None:
+    """One log line per model: MAE, RMSE and R2 on ``where``, and on its observable windows."""
+    for n, s in scores.items():
+        o, ob = s["overall"], s["observable"]
+        log.info("%-20s %s: MAE %.3f Hz  RMSE %.3f Hz  R2 %s%s", n, where, o["mae_hz"], o["rmse_hz"],
+                 "n/a" if o["r2"] is None else f"{o['r2']:.3f}",
+                 "" if not ob or ob["r2"] is None else f"  (observable: R2 {ob['r2']:.3f}, MAE {ob['mae_hz']:.3f} Hz)")
 
 
 def runs_to_plot(meta: pd.DataFrame, y: np.ndarray, pred: np.ndarray, n: int) -> list[int]:

@@ -216,17 +216,19 @@ def iso3095_roughness_psd(omega_radpm, offset_db: float = 0.0):
 
 
 def psd(spec: IrregularitySpec, omega_radpm):
-    """Target one-sided PSD [m^2/(rad/m)] at Omega [rad/m]: track (times
-    ``amplitude_scale`` squared) + roughness (``offset_db``), zero outside the band [2 pi / wavelength_max_m, 2 pi / wavelength_min_m]."""
+    """Target one-sided PSD [m^2/(rad/m)] at Omega [rad/m]: track (times ``amplitude_scale``
+    squared) + roughness (``offset_db``), zero outside the band [2 pi / wavelength_max_m,
+    2 pi / wavelength_min_m]."""
     w = np.asarray(omega_radpm, dtype=float)
     lo, hi = spec.omega_band_radpm
     inband = (w >= lo) & (w <= hi)
     wb = np.where(inband, w, lo)  # keeps FRA finite at Omega = 0
     s = np.zeros_like(wb)
     if spec.spectrum in GERMAN_AV_M_RAD:
-        s = s + german_psd(wb, GERMAN_AV_M_RAD[spec.spectrum]) * spec.amplitude_scale**2
+        s = german_psd(wb, GERMAN_AV_M_RAD[spec.spectrum])
     elif spec.spectrum == "fra":
-        s = s + fra_psd(wb, spec.fra_class) * spec.amplitude_scale**2
+        s = fra_psd(wb, spec.fra_class)
+    s = s * spec.amplitude_scale**2
     if spec.roughness.enabled:
         s = s + iso3095_roughness_psd(wb, spec.roughness.offset_db)
     return np.where(inband, s, 0.0)
