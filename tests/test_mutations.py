@@ -31,7 +31,7 @@ MUTATIONS = [
      "model.modulate_sleeper_stiffness(settings.sleeper_stiffness_modulation,", "model.modulate_sleeper_stiffness(0.0,",
      ["tests/test_drive_by_physics.py"]),
     ("feed tolerance raised from 5e-3 to 0.2", "pipeline/simulation/drive_by.py",
-     "update_tolerance: float = 5e-3,", "update_tolerance: float = 0.2,", ["tests/test_drive_by_physics.py"]),
+     "update_tolerance: float = 5e-3,", "update_tolerance: float = 0.2,", ["tests/test_drive_by_timing.py"]),
     ("symmetric ground truth without the second bogie", "pipeline/physics/linear_model.py",
      'SYMMETRIC_GROUPS = (("car_body_z",), ("bogie1_z", "bogie2_z"),', 'SYMMETRIC_GROUPS = (("car_body_z",), ("bogie1_z",),',
      ["tests/test_mbs.py"]),
