@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import re
 import typing
 from pathlib import Path
@@ -203,6 +204,16 @@ def test_model_options_match_conf_model():
         expected = [f"scaler: {entry['scaler']}"] + [f"{k}: {v}" for k, v in entry["regressor"].items()]
         missing = [e for e in expected if not re.search(re.escape(e) + r"(?![\w.])", text)]
         assert not missing, f"the {name} row of the model/ table lacks {missing}"
+    # the ensemble row: its trees are "the gbrt regressor above", its networks spelled out
+    ensemble = OmegaConf.to_container(OmegaConf.load(CONF / "model" / "ensemble.yaml"), resolve=False)["ensemble"]
+    gbrt = OmegaConf.to_container(OmegaConf.load(CONF / "model" / "gbrt.yaml"), resolve=False)["gbrt"]
+    (trees_name, trees), (nets_name, nets) = ensemble["regressor"]["estimators"]
+    assert trees == gbrt["regressor"], "the ensemble's trees differ from conf/model/gbrt.yaml"
+    mlp = {k: v for k, v in nets.items() if k != "estimator"} | nets["estimator"]
+    expected = [f"scaler: {ensemble['scaler']}", f"[{trees_name}, <the gbrt regressor above>]", f"[{nets_name}, "] + [
+        f"{k}: {v if isinstance(v, str) else json.dumps(v)}" for k, v in mlp.items()]
+    missing = [e for e in expected if e not in options["ensemble"]]
+    assert not missing, f"the ensemble row of the model/ table lacks {missing}"
 
 
 def test_sim_table_matches_the_schema_and_generate_yaml():

@@ -186,7 +186,7 @@ def test_schema_defaults_match_train_yaml():
     with initialize_config_dir(version_base="1.3", config_dir=str(CONF)):
         config = build(TrainConfig, compose("train"))
     assert config.features == F.FeatureSpec() and config.window == W.WindowConfig()
-    assert set(config.model) == {"ridge", "gbrt"} and config.model["gbrt"].regressor["random_state"] == config.seed
+    assert set(config.model) == {"ridge", "gbrt", "ensemble"} and config.model["gbrt"].regressor["random_state"] == config.seed
 
 
 def test_build_feature_table(synth_root):
@@ -281,7 +281,7 @@ def test_end_to_end_outputs(trained, synth_root):
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     m = json.loads((out / "metrics.json").read_text())
     assert m == json.loads(json.dumps(metrics))
-    assert set(m["models"]) == {"dummy", "physics_peak", "physics_calibrated", "ridge", "gbrt"}
+    assert set(m["models"]) == {"dummy", "physics_peak", "physics_calibrated", "ridge", "gbrt", "ensemble"}
     ds = m["dataset"]
     assert ds["path"] == str(synth_root) and ds["n_runs_used"] == N_RUNS
     assert ds["n_windows"] == ds["n_windows_train"] + ds["n_windows_test"]
@@ -299,7 +299,7 @@ def test_end_to_end_outputs(trained, synth_root):
                                    rtol=1e-9)
     # the learned models beat the dummy on held-out runs
     dummy = m["models"]["dummy"]["mae_hz"]
-    for name in ("ridge", "gbrt"):
+    for name in ("ridge", "gbrt", "ensemble"):
         assert m["models"][name]["mae_hz"] < 0.5 * dummy, (name, m["models"])
     assert m["models"]["ridge"]["r2"] > 0.5
     # the saved model reproduces the held-out predictions

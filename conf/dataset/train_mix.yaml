@@ -5,7 +5,8 @@
 # tolerances of vehicle_tolerance=wide), the amplitude of its track irregularity (x 0.5-2,
 # log-uniform) and its rail roughness level (+-6 dB): domain randomization. The loaded
 # freight wagon and the German high-disturbance class are left out: dataset=test_shift
-# tests on them. 1024 runs of 500 m, about 14 minutes on 2 cores, ~2.5 GB
+# tests on them. 2048 runs of 500 m (the ensemble gained R2 ~0.01 on the unseen vehicle from 1024
+# to 2048, the trees alone less: docs/training.md), about 28 minutes on 2 cores, ~5 GB
 defaults:
   - train_small
   - /vehicle@scenario.vehicles.passenger_coach: passenger_coach
@@ -16,7 +17,7 @@ defaults:
 
 dataset:
   name: train_mix
-  n_runs: 1024
+  n_runs: 2048
   seed: 41
   overwrite: false
   allow_failures: true   # a rare draw is infeasible (Eq 7 has no diameter for a heavy wide-tolerance axle

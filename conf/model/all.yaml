@@ -1,5 +1,7 @@
-# Compare the linear model and the gradient-boosted trees (both trained and scored).
+# Compare the linear model, the gradient-boosted trees and their ensemble with neural
+# networks (all trained and scored; the lowest held-out MAE is saved as model.joblib).
 defaults:
   - ridge
   - gbrt
+  - ensemble
   - _self_

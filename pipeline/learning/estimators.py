@@ -4,7 +4,8 @@
 * ``physics_peak``: the subgrade peak feature ``f_peak_hz`` taken as the frequency itself
   (:class:`PeakFrequencyRegressor`);
 * ``physics_calibrated``: the same peak, linearly calibrated on the training runs;
-* one ``Pipeline(scaler, regressor)`` per entry of the ``model`` config group.
+* one ``Pipeline(scaler, regressor)`` per entry of the ``model`` config group
+  (:class:`SeedAveragedRegressor` lets an entry average copies of a seeded regressor).
 
 Lives in an importable module (not in an app that runs as ``__main__``) so that pickled
 models load in another process.
@@ -25,7 +26,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from pipeline.config.checks import config_error
 from pipeline.learning.schema import ModelConfig
 
-__all__ = ["PeakFrequencyRegressor", "Evaluation", "build_models", "split_runs", "regression_metrics",
+__all__ = ["PeakFrequencyRegressor", "SeedAveragedRegressor", "Evaluation", "build_models", "split_runs", "regression_metrics",
            "fit_and_evaluate"]
 
 log = logging.getLogger(__name__)
@@ -54,6 +55,31 @@ class PeakFrequencyRegressor(RegressorMixin, BaseEstimator):
     def predict(self, X):
         x = np.asarray(X, dtype=np.float64)[:, self.column]
         return self.slope_ * x + self.intercept_
+
+
+class SeedAveragedRegressor(RegressorMixin, BaseEstimator):
+    """The mean prediction of ``n_seeds`` clones of ``estimator``, fitted with
+    ``random_state`` = ``random_state``, +1, ... (for regressors whose fit depends on the
+    seed, e.g. the initial weights of a neural network)."""
+
+    def __init__(self, estimator=None, n_seeds: int = 3, random_state: int = 0):
+        self.estimator = estimator
+        self.n_seeds = n_seeds
+        self.random_state = random_state
+
+    def fit(self, X, y):
+        from sklearn.base import clone
+
+        if self.estimator is None or int(self.n_seeds) < 1:
+            raise ValueError(f"SeedAveragedRegressor: needs an estimator and n_seeds >= 1 "
+                             f"({self.estimator!r}, {self.n_seeds} given)")
+        self.estimators_ = [clone(self.estimator).set_params(random_state=self.random_state + i).fit(X, y)
+                            for i in range(int(self.n_seeds))]
+        self.n_features_in_ = np.asarray(X).shape[1]
+        return self
+
+    def predict(self, X):
+        return np.mean([est.predict(X) for est in self.estimators_], axis=0)
 
 
 def _scaler(kind: str):
