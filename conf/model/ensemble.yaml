@@ -2,7 +2,7 @@
 # networks (multilayer perceptrons on the standardized features, seeds ${seed}, +1, +2), each
 # half weighted. The trees' and the networks' errors are only partly correlated: on the
 # development test sets the mean scored R2 +0.005-0.02 above the trees alone, most on the
-# unseen vehicle (docs/training.md, "A stronger model"). Fit ~80 s on 1024 runs (2 cores).
+# unseen vehicle (docs/training.md, "A stronger model"). Fit 75 s on 870 runs, 155 s on 1740 (2 cores).
 ensemble:
   scaler: standard          # the networks need it; the trees are unaffected by it
   regressor:
