@@ -198,17 +198,18 @@ def test_app_keys_and_defaults_match_the_yaml(app, schema):
 def test_model_options_match_conf_model():
     options = {row[0].strip("`").split("`")[0]: row[1] for header, body in
                tables(section("## `conf/train.yaml`")) if header[0] == "option" for row in body}
+    entries = {name: OmegaConf.to_container(OmegaConf.load(CONF / "model" / f"{name}.yaml"), resolve=False)[name]
+               for name in ("ridge", "gbrt", "ensemble")}
     for name in ("ridge", "gbrt"):
-        entry = OmegaConf.to_container(OmegaConf.load(CONF / "model" / f"{name}.yaml"), resolve=False)[name]
+        entry = entries[name]
         text = options[name]
         expected = [f"scaler: {entry['scaler']}"] + [f"{k}: {v}" for k, v in entry["regressor"].items()]
         missing = [e for e in expected if not re.search(re.escape(e) + r"(?![\w.])", text)]
         assert not missing, f"the {name} row of the model/ table lacks {missing}"
     # the ensemble row: its trees are "the gbrt regressor above", its networks spelled out
-    ensemble = OmegaConf.to_container(OmegaConf.load(CONF / "model" / "ensemble.yaml"), resolve=False)["ensemble"]
-    gbrt = OmegaConf.to_container(OmegaConf.load(CONF / "model" / "gbrt.yaml"), resolve=False)["gbrt"]
+    ensemble = entries["ensemble"]
     (trees_name, trees), (nets_name, nets) = ensemble["regressor"]["estimators"]
-    assert trees == gbrt["regressor"], "the ensemble's trees differ from conf/model/gbrt.yaml"
+    assert trees == entries["gbrt"]["regressor"], "the ensemble's trees differ from conf/model/gbrt.yaml"
     mlp = {k: v for k, v in nets.items() if k != "estimator"} | nets["estimator"]
     expected = [f"scaler: {ensemble['scaler']}", f"[{trees_name}, <the gbrt regressor above>]", f"[{nets_name}, "] + [
         f"{k}: {v if isinstance(v, str) else json.dumps(v)}" for k, v in mlp.items()]
