@@ -1,6 +1,7 @@
 # Every target creates the virtual environment on first use (.venv). Two install stamps:
-# .venv/.installed-base (pip install -e .: what generation, training and the analyses need) and
-# .venv/.installed-dev (adds the extras the tests need: [dev,torch], torch as the CPU build).
+# .venv/.installed-base (pip install -e .: what generation, training and the analyses need),
+# .venv/.installed-torch (adds the [torch] extra, the CPU build: make train-cnn) and
+# .venv/.installed-dev (adds the extras the tests need: [dev] on top of torch).
 # make dataset installs the base only; make test adds the rest on top.
 # Variables (the only ones accepted on the command line; any other is refused, see below):
 #   ARGS               overrides passed to the app, e.g. make dataset ARGS="dataset=tiny"
@@ -12,6 +13,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-base
+TORCH_STAMP := $(VENV)/.installed-torch
 DEV_STAMP := $(VENV)/.installed-dev
 TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 
@@ -22,7 +24,7 @@ ifneq ($(UNKNOWN_VARIABLES),)
 $(error unknown variable '$(firstword $(UNKNOWN_VARIABLES))=$(value $(firstword $(UNKNOWN_VARIABLES)))'; pass overrides as make $(or $(firstword $(MAKECMDGOALS)),dataset) ARGS="$(strip $(foreach v,$(UNKNOWN_VARIABLES),$(v)=$(value $(v))))" (known variables: $(KNOWN_VARIABLES)))
 endif
 
-.PHONY: dataset test test-all validate train learning-curve train-mix evaluate detect show bench band-accuracy mutation clean-data
+.PHONY: dataset test test-all validate train train-cnn learning-curve train-mix evaluate detect show bench band-accuracy mutation clean-data
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -31,9 +33,12 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # torch in a step of its own: only its packages are looked up on TORCH_INDEX as well
-$(DEV_STAMP): $(STAMP)
-	$(PY) -m pip install --quiet -e '.[dev]'
+$(TORCH_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet --extra-index-url $(TORCH_INDEX) -e '.[torch]'
+	touch $(TORCH_STAMP)
+
+$(DEV_STAMP): $(TORCH_STAMP)
+	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(DEV_STAMP)
 
 ## main job: a small drive-by dataset in data/datasets/small/
@@ -56,6 +61,11 @@ validate: $(STAMP)
 ## (train_small and test_small are generated first when data/datasets/ lacks them)
 train: $(STAMP) data/datasets/train_small/runs.parquet data/datasets/test_small/runs.parquet
 	$(PY) -m pipeline.train $(ARGS)
+
+## the 1-D CNN on raw windows (model=cnn; torch, CPU build) -> data/models/cnn/, scored on held-out
+## runs and on test_small like make train's models; about 10 minutes on 2 cores
+train-cnn: $(TORCH_STAMP) data/datasets/train_small/runs.parquet data/datasets/test_small/runs.parquet
+	$(PY) -m pipeline.train model=cnn name=cnn $(ARGS)
 
 ## the learning curve of make train's models (8 ... 512 training runs, 2 draws each) -> data/models/learning_curve/
 ## learning_curve.png and metrics.json; about 6 minutes on top of a make train

@@ -27,6 +27,7 @@ import pandas as pd
 from pipeline import storage
 from pipeline.detection.config import ShiftConfig
 from pipeline.config.checks import config_error
+from pipeline.learning.estimators import predict
 from pipeline.learning.feature_table import build_feature_table, sleeper_spacing_m
 from pipeline.learning.features import FeatureSpec, mean_psd
 from pipeline.learning.windows import WindowConfig, make_windows
@@ -173,7 +174,7 @@ def passage_estimates(root: str | os.PathLike, estimator: str, window: WindowCon
         X, y, _, meta = build_feature_table(root, label, window, spec, run_ids=runs["run_id"].tolist(),
                                             n_jobs=n_jobs)
         if estimator == "model":
-            meta["estimate"] = bundle["pipeline"].predict(X)
+            meta["estimate"] = predict(bundle["pipeline"], X, meta, root, window, label)
         elif estimator == "peak":
             meta["estimate"] = X[:, spec.names().index("f_peak_hz")]
         else:

@@ -16,7 +16,9 @@ Loading a model runs none of its code: bundles are stored with ``skops.io`` (a z
 schema and numpy arrays, no pickle), and :func:`load_bundle` first reads the schema and
 refuses a file that names any type outside :data:`SAVED_TYPES` (the types ``pipeline.train``
 saves), then loads it with exactly those types trusted. A pickle (``.joblib``, ``.pkl``) is
-never loaded (docs/training.md, "Trust model").
+never loaded (docs/training.md, "Trust model"). A window model (``model=cnn``) is saved as its
+state (:meth:`pipeline.learning.cnn.WindowCNN.to_state`: settings and NumPy arrays, the same
+trusted types) and rebuilt from it on loading.
 """
 
 from __future__ import annotations
@@ -169,11 +171,27 @@ def load_bundle(path: str | os.PathLike, key: str = "model_path") -> dict[str, A
     if missing:
         raise config_error(key, str(path), f"{wanted}; {file} lacks {missing}")
     window, spec = bundle_specs(bundle, key, str(path))
+    if isinstance(bundle["pipeline"], dict):  # a window model's saved state (pipeline.learning.cnn)
+        bundle["pipeline"] = _restore_window_model(bundle["pipeline"], key, str(path), wanted)
     if spec.names() != list(bundle["feature_names"]):
         raise config_error(key, str(path), f"a bundle whose feature_names are those of its features spec "
                            f"({len(spec.names())} names); {file} lists {len(bundle['feature_names'])} others "
                            "(written by another version of pipeline.learning?)")
     return bundle
+
+
+def _restore_window_model(state: dict[str, Any], key: str, where: str, wanted: str) -> Any:
+    """The fitted window model of a saved state (a dict of arrays and settings: no code runs
+    but the network's own constructor); a ConfigError naming ``key`` when it does not load."""
+    from pipeline.learning.cnn import WindowCNN
+
+    try:
+        return WindowCNN.from_state(state)
+    except ModuleNotFoundError as exc:
+        raise config_error(key, where, f"{wanted}; this one is a window model, which needs {exc}") from None
+    except Exception as exc:  # a state of another version, a tensor missing or of another shape
+        raise config_error(key, where, f"{wanted}; its window model does not load ({type(exc).__name__}: "
+                           f"{' '.join(str(exc).split())[:400]})") from None
 
 
 def bundle_specs(bundle: dict[str, Any], key: str = "model_path", where: str = "") -> tuple[WindowConfig, FeatureSpec]:

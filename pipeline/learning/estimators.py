@@ -27,12 +27,27 @@ from pipeline.config.checks import config_error
 from pipeline.learning.config import ModelConfig
 
 __all__ = ["PeakFrequencyRegressor", "SeedAveragedRegressor", "Evaluation", "build_models", "split_runs", "regression_metrics",
-           "fit_and_evaluate", "MODEL_LIBRARIES"]
+           "fit_and_evaluate", "is_window_model", "predict", "MODEL_LIBRARIES"]
 
 log = logging.getLogger(__name__)
 
 #: the libraries that decide a model's numbers (their versions go into every model and evaluation report)
-MODEL_LIBRARIES = ("scikit-learn", "skops", "numpy", "pandas", "matplotlib")
+MODEL_LIBRARIES = ("scikit-learn", "skops", "numpy", "pandas", "matplotlib", "torch")
+
+
+def is_window_model(model: Any) -> bool:
+    """A model that predicts from the dataset's raw windows (``predict_rows``: the CNN of
+    :mod:`pipeline.learning.cnn`), not from the feature table."""
+    return callable(getattr(model, "predict_rows", None))
+
+
+def predict(model: Any, X: np.ndarray, meta: Any, root: Any, window: Any, label: str) -> np.ndarray:
+    """Predictions [Hz] of a fitted model for the feature-table rows ``X`` / ``meta`` of the
+    dataset ``root``: a window model reads the rows' windows (on the grid ``window``), the
+    others the features."""
+    if is_window_model(model):
+        return np.asarray(model.predict_rows(root, meta, window, label), dtype=np.float64)
+    return np.asarray(model.predict(X), dtype=np.float64)
 
 
 class PeakFrequencyRegressor(RegressorMixin, BaseEstimator):
@@ -110,7 +125,13 @@ def build_models(models: Mapping[str, ModelConfig], feature_names: list[str]) ->
             cause = exc.__cause__ or exc  # hydra wraps the class's own error
             raise config_error(f"model.{name}.regressor", spec.regressor, "arguments the class accepts "
                                f"({type(cause).__name__}: {str(cause).splitlines()[0]})") from exc
-        out[name] = Pipeline([("scale", _scaler(spec.scaler)), ("reg", reg)])
+        if is_window_model(reg):
+            if spec.scaler != "none":
+                raise config_error(f"model.{name}.scaler", spec.scaler, "none: a window model normalises its "
+                                   "input with the dataset's meta/stats.json")
+            out[name] = reg
+        else:
+            out[name] = Pipeline([("scale", _scaler(spec.scaler)), ("reg", reg)])
     return out
 
 
@@ -187,6 +208,8 @@ def fit_and_evaluate(X: np.ndarray, y: np.ndarray, groups: np.ndarray, models: M
     if cv_folds and not 2 <= cv_folds <= len(train_runs):
         raise config_error("split.cv_folds", cv_folds, f"0 (off) or 2..{len(train_runs)} (the number of training runs)")
     for name, est in models.items():
+        if is_window_model(est):  # fitted on the windows: pipeline.learning.window_training
+            continue
         t0 = time.perf_counter()
         model = clone(est).fit(X[train_mask], y[train_mask])
         fit_s = time.perf_counter() - t0

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from pipeline.learning.estimators import predict
 from pipeline.learning.intervals import ConformalBands, coverage_report
 from pipeline.learning.feature_table import build_feature_table
 from pipeline.learning.features import FeatureSpec
@@ -37,10 +38,11 @@ FIGURES = ("pred_vs_true.png", "error_vs_true.png", "error_along_x.png", "error_
 
 
 def score_models(models: Mapping[str, Any], X: np.ndarray, y: np.ndarray, meta: pd.DataFrame,
-                 band_width_hz: float) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
-    """(predictions, :func:`~pipeline.learning.scoring.score` of each) of every fitted model."""
+                 band_width_hz: float, root: Path, window: Any, label: str) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+    """(predictions, :func:`~pipeline.learning.scoring.score` of each) of every fitted model
+    on the feature-table rows ``X`` / ``meta`` of ``root`` (window models read their windows)."""
     obs = observable_mask(meta)
-    preds = {n: np.asarray(m.predict(X), dtype=np.float64) for n, m in models.items()}
+    preds = {n: predict(m, X, meta, root, window, label) for n, m in models.items()}
     return preds, {n: score(y, p, obs, band_width_hz) for n, p in preds.items()}
 
 
@@ -51,7 +53,7 @@ def score_dataset(models: Mapping[str, Any], root: Path, label: str, window: Any
     and ``obs`` (:func:`~pipeline.learning.scoring.observable_mask`)."""
     X, y, groups, meta = build_feature_table(root, label, window, spec, run_ids=run_ids, n_jobs=n_jobs)
     meta["label"] = y
-    preds, scores = score_models(models, X, y, meta, band_width_hz)
+    preds, scores = score_models(models, X, y, meta, band_width_hz, root, window, label)
     return {"X": X, "y": y, "groups": groups, "meta": meta, "preds": preds, "scores": scores,
             "obs": observable_mask(meta)}
 

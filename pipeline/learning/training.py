@@ -57,7 +57,7 @@ from pipeline import storage
 from pipeline.config.checks import config_error
 from pipeline.config.typed import build, to_plain
 from pipeline.learning.bundle import MODEL_FILE, SUFFIX, check_fit, dataset_fit, fit_config, save_bundle
-from pipeline.learning.estimators import Evaluation, build_models, fit_and_evaluate, split_runs
+from pipeline.learning.estimators import Evaluation, build_models, fit_and_evaluate, is_window_model, predict, split_runs
 from pipeline.learning.evaluation_folder import log_scores, score_dataset, write_evaluation
 from pipeline.learning.feature_table import build_feature_table, usable_runs
 from pipeline.learning.features import OBSERVABLE
@@ -68,6 +68,7 @@ from pipeline.support.strict_json import json_text
 from pipeline.support.versions import versions
 from pipeline.learning.config import BASELINES, TrainConfig
 from pipeline.learning.scoring import learning_curve, observable_mask, score
+from pipeline.learning.window_training import fit_window_models
 from pipeline.storage.atomic import atomic_dir
 
 __all__ = ["TEST_FOLDER", "run"]
@@ -128,7 +129,7 @@ def _validation_runs(config: TrainConfig, root: Path, groups: np.ndarray, held_o
 
 
 def _fit(config: TrainConfig, root: Path, models: dict[str, Any], X: np.ndarray, y: np.ndarray, groups: np.ndarray,
-         fit_mask: np.ndarray | None) -> tuple[Evaluation, dict[str, ConformalBands], list[int], str]:
+         meta: pd.DataFrame, fit_mask: np.ndarray | None) -> tuple[Evaluation, dict[str, ConformalBands], list[int], str]:
     """Split the runs (held out, validation, training), fit every model on the training runs
     and calibrate its intervals on the validation runs; (evaluation, bands, validation run ids,
     how the held-out runs were chosen)."""
@@ -140,17 +141,19 @@ def _fit(config: TrainConfig, root: Path, models: dict[str, Any], X: np.ndarray,
     log.info("split (%s): %d training runs, %d validation runs (interval calibration), %d held-out runs %s",
              method, len(train_ids) - len(validation), len(validation), len(test_ids), test_ids)
     ev = fit_and_evaluate(X, y, groups, models, test_ids, config.split.cv_folds, fit_mask)
-    return ev, _calibrate(config, ev, X, y, calibration), validation, method
+    fit_window_models(ev, models, root, meta, y, validation, config)
+    return ev, _calibrate(config, ev, X, y, meta, root, calibration), validation, method
 
 
-def _calibrate(config: TrainConfig, ev: Evaluation, X: np.ndarray, y: np.ndarray,
+def _calibrate(config: TrainConfig, ev: Evaluation, X: np.ndarray, y: np.ndarray, meta: pd.DataFrame, root: Path,
                calibration: np.ndarray) -> dict[str, ConformalBands]:
     """Each model's conformal intervals from its predictions on the calibration windows
     (:mod:`pipeline.learning.intervals`); empty without calibration windows."""
     if not calibration.any():
         log.warning("no validation split in meta/splits.json: the models carry no prediction intervals")
         return {}
-    return {n: calibrate(y[calibration], m.predict(X[calibration]), config.intervals) for n, m in ev.models.items()}
+    return {n: calibrate(y[calibration], predict(m, X[calibration], meta.loc[calibration], root, config.window,
+                                                 config.label), config.intervals) for n, m in ev.models.items()}
 
 
 def _bundle_common(config: TrainConfig, metrics: dict, root: Path) -> dict[str, Any]:
@@ -169,9 +172,10 @@ def _write_outputs(tmp: Path, config: TrainConfig, metrics: dict, ev: Evaluation
     (tmp / "models").mkdir()
     common = _bundle_common(config, metrics, root)
     intervals = {n: {"intervals": b.to_dict()} for n, b in bands.items()}
-    for n, model in ev.models.items():
+    saved = {n: m.to_state() if is_window_model(m) else m for n, m in ev.models.items()}  # no pickle, no torch type
+    for n, model in saved.items():
         save_bundle({"name": n, "pipeline": model, **common, **intervals.get(n, {})}, tmp / "models" / f"{n}{SUFFIX}")
-    save_bundle({"name": best, "pipeline": ev.models[best], **common, **intervals.get(best, {})}, tmp / MODEL_FILE)
+    save_bundle({"name": best, "pipeline": saved[best], **common, **intervals.get(best, {})}, tmp / MODEL_FILE)
     pred = meta.loc[ev.test_mask].reset_index(drop=True).rename(columns={"label": "y_true"})
     for n, p in ev.predictions.items():
         pred[f"pred_{n}"] = p
@@ -234,7 +238,7 @@ def _learning_curve(config: TrainConfig, models: dict[str, Any], X: np.ndarray, 
     rows = []
     fit = ev.train_mask
     for n in models:
-        if n in BASELINES:
+        if n in BASELINES or is_window_model(models[n]):  # a window model's curve: make train-cnn on subsets
             continue
         t0 = time.perf_counter()
         rows += [{"model": n, **r} for r in learning_curve(models[n], X[fit], y[fit], groups[fit], ev.train_run_ids,
@@ -242,6 +246,19 @@ def _learning_curve(config: TrainConfig, models: dict[str, Any], X: np.ndarray, 
         log.info("learning curve of %s: %d fits (%.1f s)", n, len({(r["n_runs"], r["repeat"]) for r in rows
                                                                    if r["model"] == n}), time.perf_counter() - t0)
     return rows
+
+
+def _check_window_models(config: TrainConfig, models: dict[str, Any], roots: list[Path]) -> None:
+    """Before any work: every window model's channels are in each dataset, and it is not
+    asked to fit only the observable windows (it is fitted on whole runs)."""
+    for name, model in models.items():
+        if not is_window_model(model):
+            continue
+        if config.observable_only:
+            raise config_error("observable_only", True, f"false with the window model {name!r} (model.{name}), "
+                               "which is fitted on every window of the training runs")
+        for r in roots:
+            model.check_dataset(r, f"model.{name}.regressor.channels")
 
 
 def feature_table(config: TrainConfig, root: Path, ok: list[int]):
@@ -293,6 +310,7 @@ def run(cfg: Any) -> dict[str, Any]:
     if config.observable_only and OBSERVABLE not in dataset_fit(root)[1]:
         raise config_error("observable_only", True, f"false for a dataset without the {OBSERVABLE} column ({root})")
     test_root, test_ok = _test_dataset(config, root)
+    _check_window_models(config, models, [root] + ([test_root] if test_root is not None else []))
     X, y, groups, meta, n_above = feature_table(config, root, ok)
     assert X.shape[1] == len(names)
     log.info("feature table: %d windows x %d features from %d runs (%.1f s)", *X.shape,
@@ -301,7 +319,7 @@ def run(cfg: Any) -> dict[str, Any]:
     fit_mask = obs if config.observable_only else None
 
     split = config.split
-    ev, bands, validation, method = _fit(config, root, models, X, y, groups, fit_mask)
+    ev, bands, validation, method = _fit(config, root, models, X, y, groups, meta, fit_mask)
 
     learned = [n for n in ev.metrics if n not in BASELINES]
     best = min(learned, key=lambda n: ev.metrics[n]["mae_hz"])

@@ -1,0 +1,20 @@
+# A small 1-D convolutional network on the raw windows of every acceleration channel
+# (pipeline/learning/cnn.py, docs/training.md "A deep baseline"): torch, the CPU build of the
+# [torch] extra (make train-cnn installs it). Normalised with meta/stats.json, early-stopped on
+# the validation split, seeded; saved as a state dict plus its settings (no pickle).
+cnn:
+  scaler: none              # the network normalises its input with meta/stats.json
+  regressor:
+    _target_: pipeline.learning.cnn.WindowCNN
+    channels: [acc_ms2, acc_bogie_ms2, acc_car_body_ms2]
+    widths: [16, 32, 32, 32, 32]   # channels of the conv blocks (stride 2 each)
+    kernel: 5               # samples (10 ms at 500 Hz)
+    epochs: 60              # at most; stopped early after `patience` epochs without a better validation MAE
+    epoch_fraction: 0.25    # each epoch: a random quarter of the training windows
+    patience: 8
+    batch_size: 128
+    learning_rate: 0.002
+    weight_decay: 0.0001
+    max_train_minutes: 8.0  # the fit stops before an epoch would end past this
+    threads: 2
+    random_state: ${seed}
