@@ -57,20 +57,20 @@ test-all: $(DEV_STAMP)
 validate: $(STAMP)
 	$(PY) -m pipeline.validate $(ARGS)
 
-## baseline regressor -> data/models/<name>/, scored on held-out runs and on test_small
+## baseline regressor -> data/models/<name>/, scored on held-out runs and on test_small (features on every core)
 ## (train_small and test_small are generated first when data/datasets/ lacks them)
 train: $(STAMP) data/datasets/train_small/runs.parquet data/datasets/test_small/runs.parquet
-	$(PY) -m pipeline.train $(ARGS)
+	$(PY) -m pipeline.train n_jobs=-1 $(ARGS)
 
 ## the 1-D CNN on raw windows (model=cnn; torch, CPU build) -> data/models/cnn/, scored on held-out
 ## runs and on test_small like make train's models; about 10 minutes on 2 cores
 train-cnn: $(TORCH_STAMP) data/datasets/train_small/runs.parquet data/datasets/test_small/runs.parquet
-	$(PY) -m pipeline.train model=cnn name=cnn $(ARGS)
+	$(PY) -m pipeline.train model=cnn name=cnn n_jobs=-1 $(ARGS)
 
 ## the learning curve of make train's models (8 ... 512 training runs, 2 draws each) -> data/models/learning_curve/
 ## learning_curve.png and metrics.json; about 6 minutes on top of a make train
 learning-curve: $(STAMP) data/datasets/train_small/runs.parquet data/datasets/test_small/runs.parquet
-	$(PY) -m pipeline.train name=learning_curve 'learning_curve.n_runs=[8,16,32,64,128,256,512]' $(ARGS)
+	$(PY) -m pipeline.train name=learning_curve 'learning_curve.n_runs=[8,16,32,64,128,256,512]' n_jobs=-1 $(ARGS)
 
 ## a dataset preset that make train needs: runs.parquet is written when the dataset is complete
 data/datasets/%/runs.parquet: | $(STAMP)
@@ -80,7 +80,7 @@ data/datasets/%/runs.parquet: | $(STAMP)
 ## class) -> data/evaluations/$(MIX)-test_shift/; e.g. make train-mix MIX=mix-fsim ARGS="label=fsim_hz"
 MIX ?= mix
 train-mix: $(STAMP) data/datasets/train_mix/runs.parquet data/datasets/test_mix/runs.parquet data/datasets/test_shift/runs.parquet
-	$(PY) -m pipeline.train --config-name train_mix name=$(MIX) $(ARGS)
+	$(PY) -m pipeline.train --config-name train_mix name=$(MIX) n_jobs=-1 $(ARGS)
 	$(PY) -m pipeline.evaluate model_path=data/models/$(MIX) dataset_dir=data/datasets/test_shift allow_config_differences=true
 
 ## score a saved model on a dataset -> data/evaluations/<model>-<dataset>/

@@ -16,6 +16,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from conftest_train_helpers import write_synthetic_dataset
+from pipeline import storage
 from pipeline.config.checks import ConfigError
 from pipeline.learning import cnn as C
 from pipeline.learning import evaluation as EV
@@ -85,21 +86,31 @@ def test_the_weights_of_the_best_early_stopping_epoch_are_kept(trained):
     assert metrics["models"]["cnn"]["early_stopping_run_ids"] == [10, 11, 12]  # the validation split
 
 
-def test_a_row_is_the_mean_of_its_axles_windows_on_the_same_grid(trained):
-    """predict_rows for the axle-averaged feature rows = the mean over the four axles of the
-    network's prediction for each axle's window (cut here with pipeline.data.windows)."""
+def test_a_row_is_the_mean_over_its_axles_of_the_windows_from_its_first_and_to_its_last_sample(trained):
+    """predict_rows for an axle-averaged feature row = the mean over the four axles of the
+    network's predictions for two windows of T samples: the one pipeline.data.windows cuts at
+    the stretch's start, and the one ending at the stretch's last sample (found here from x_m)."""
     folder, _, data, _, _ = trained
     model = load_bundle(folder / "models" / "cnn.skops")["pipeline"]
-    w = windows(data, 20.0, 10.0, ["acc_ms2"], "f1_hz", split=[13], n_samples=model.scales["n_samples"])
+    T = model.scales["n_samples"]
+    w = windows(data, 20.0, 10.0, ["acc_ms2"], "f1_hz", split=[13], n_samples=T)
+    sig = storage.load(data, run_ids=[13], columns=["x_m", "acc_ms2"])
     mean, std = model.scales["channel_mean"][0], model.scales["channel_std"][0]
-    X = (w.X - np.float32(mean)) / np.float32(std)
-    speed = ((w.meta["speed_ms"].to_numpy() - model.scales["speed_mean"]) / model.scales["speed_std"]).astype(np.float32)
-    per_axle = pd.DataFrame({"window": w.meta["window"], "p": model._predict_arrays(X, speed)})
-    expected = per_axle.groupby("window")["p"].mean()
-    rows = pd.DataFrame({"run_id": 13, "axle": 0, "window": expected.index.to_numpy()})
+    speed = np.float32((w.meta["speed_ms"].iloc[0] - model.scales["speed_mean"]) / model.scales["speed_std"])
+    expected = {}
+    x_start = sig.groupby("axle")["x_m"].min().max()  # the grid starts where the last axle enters
+    for k in range(len(w.y)):
+        axle, x0 = int(w.meta["axle"].iloc[k]), x_start + 10.0 * int(w.meta["window"].iloc[k])
+        acc = sig.loc[sig["axle"] == axle, "acc_ms2"].to_numpy(np.float32)
+        x = sig.loc[sig["axle"] == axle, "x_m"].to_numpy()
+        last = int(np.flatnonzero(x < x0 + 20.0 - 1e-9)[-1])
+        both = np.stack([w.X[k, 0], acc[last + 1 - T:last + 1]])[:, None, :]
+        p = model._predict_arrays((both - np.float32(mean)) / np.float32(std), np.full(2, speed))
+        expected.setdefault(int(w.meta["window"].iloc[k]), []).append(p.mean())
+    rows = pd.DataFrame({"run_id": 13, "axle": 0, "window": sorted(expected), "speed_ms": w.meta["speed_ms"].iloc[0]})
     got = model.predict_rows(data, rows, type("W", (), {"length_m": 20.0, "hop_m": 10.0})(), "f1_hz")
-    np.testing.assert_allclose(got, expected.to_numpy(), rtol=1e-6)
-    assert w.meta.groupby("window")["axle"].nunique().eq(4).all()
+    np.testing.assert_allclose(got, [np.mean(expected[k]) for k in sorted(expected)], rtol=1e-5)
+    assert all(len(v) == 4 for v in expected.values())
 
 
 def test_the_saved_state_reloads_and_evaluate_scores_it_like_training_did(trained):
@@ -134,6 +145,7 @@ def test_the_same_seed_gives_the_same_network_and_another_seed_another(trained):
     ("model.cnn.regressor.kernel=4", "model.cnn.regressor", "kernel = 4 is not allowed: an odd number"),
     ("model.cnn.regressor.epoch_fraction=0", "model.cnn.regressor", "epoch_fraction = 0"),
     ("model.cnn.regressor.widths=[]", "model.cnn.regressor", "widths = []"),
+    ("model.cnn.regressor.crop_fraction=1.5", "model.cnn.regressor", "crop_fraction = 1.5"),
     ("model.cnn.scaler=standard", "model.cnn.scaler", "none: a window model normalises"),
     ("model.cnn.regressor.channels=[acc_ms2,acc_bogie_ms2]", "model.cnn.regressor.channels", "lacks ['acc_bogie_ms2']"),
     ("observable_only=true", "observable_only", "false with the window model 'cnn'"),

@@ -9,12 +9,13 @@ cnn:
     channels: [acc_ms2, acc_bogie_ms2, acc_car_body_ms2]
     widths: [16, 32, 32, 32, 32]   # channels of the conv blocks (stride 2 each)
     kernel: 5               # samples (10 ms at 500 Hz)
-    epochs: 60              # at most; stopped early after `patience` epochs without a better validation MAE
+    epochs: 200             # at most; stopped early after `patience` epochs without a better validation MAE
     epoch_fraction: 0.25    # each epoch: a random quarter of the training windows
-    patience: 8
+    crop_fraction: 0.75     # each batch: a random 75 % stretch of its windows (validation MAE 1.49 Hz against 1.73 uncropped)
+    patience: 16            # the learning rate halves after every 8 epochs without improvement
     batch_size: 128
     learning_rate: 0.002
     weight_decay: 0.0001
-    max_train_minutes: 8.0  # the fit stops before an epoch would end past this
+    max_train_minutes: 6.5  # the fit stops before an epoch would end past this (make train-cnn: about 10 min in all)
     threads: 2
     random_state: ${seed}

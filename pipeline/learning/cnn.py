@@ -10,18 +10,22 @@ as :func:`pipeline.data.windows` cuts them, the path a user's own training code 
   channel's mean over time (an energy in a learned band), ``log1p``; a 64-unit hidden layer;
   one output, the standardised label.
 * Fit: Adam with weight decay on the mean squared error, mini-batches of ``batch_size``
-  windows; an epoch is a random ``epoch_fraction`` of the training windows (the four axles of
+  windows, the learning rate halved after every ``patience // 2`` epochs without a better
+  validation MAE; an epoch is a random ``epoch_fraction`` of the training windows (the four axles of
   a stretch of track carry nearly the same information; a quarter per epoch is four times
-  the early-stopping checks for the same work), early stopping on the mean absolute error of the ``validation`` runs (the best
+  the early-stopping checks for the same work); with ``crop_fraction`` < 1 each batch is a
+  random stretch of that share of its windows (the network pools over time); early stopping on the mean absolute error of the ``validation`` runs (the best
   epoch's weights are kept; ``patience`` epochs without improvement stop it), within
   ``max_train_minutes``. The seed fixes the initial weights and the batch order
   (``torch.manual_seed``; single-process data loading).
-* Prediction for a row of the feature table (:mod:`pipeline.learning.feature_table`): the
-  windows on the same grid (``window.length_m``, ``window.hop_m``: the same run, window index
-  and track stretch), one per axle; with ``features.axle_average`` the mean over the axles.
-  A window is ``T`` samples from its start, fixed in time (:mod:`pipeline.learning.data`); on a
-  dataset whose top speed is higher than the training data's, ``T`` of that dataset (fewer
-  samples; the network pools over time, so any ``T`` is accepted).
+* Prediction for a row of the feature table (:mod:`pipeline.learning.feature_table`), whose
+  label is the mean over the stretch ``[x0, x0 + length_m)`` of the grid (``window.length_m``,
+  ``window.hop_m``): a window of ``T`` samples (fixed in time, :mod:`pipeline.learning.data`)
+  covers the whole stretch only at the training data's top speed, so each axle's prediction is
+  the mean of two windows, one from the stretch's first sample and one to its last; with
+  ``features.axle_average`` the mean over the axles. (The label over the first ``T`` samples
+  alone explains R2 0.948 of the stretch label on ``train_small``: the network would be
+  scored on a stretch it had not seen.)
 
 Saved without pickle (:func:`WindowCNN.to_state`): a dict of its configuration, the
 normalisation and the network's state dict as NumPy arrays, which the model bundle
@@ -92,10 +96,10 @@ class WindowCNN:
     (``regressor._target_``). Sizes in windows and samples, times in minutes, rates per step."""
 
     def __init__(self, channels: list[str] | tuple[str, ...] = ACCELERATION_CHANNELS,
-                 widths: list[int] | tuple[int, ...] = (16, 32, 32, 32, 32), kernel: int = 5, epochs: int = 60,
-                 epoch_fraction: float = 0.25, batch_size: int = 128, learning_rate: float = 2e-3,
-                 weight_decay: float = 1e-4, patience: int = 8,
-                 max_train_minutes: float = 8.0, threads: int = 2, random_state: int = 0):
+                 widths: list[int] | tuple[int, ...] = (16, 32, 32, 32, 32), kernel: int = 5, epochs: int = 200,
+                 epoch_fraction: float = 0.25, crop_fraction: float = 0.75, batch_size: int = 128,
+                 learning_rate: float = 2e-3, weight_decay: float = 1e-4, patience: int = 16,
+                 max_train_minutes: float = 6.5, threads: int = 2, random_state: int = 0):
         channels, widths = [str(c) for c in channels], [int(w) for w in widths]
         _check("channels", channels, len(channels) >= 1 and len(set(channels)) == len(channels),
                "one or more distinct signal columns, e.g. [acc_ms2, acc_bogie_ms2, acc_car_body_ms2]")
@@ -110,12 +114,14 @@ class WindowCNN:
             _check(name, value, isinstance(value, (int, float)) and value > 0, "a number > 0")
         _check("epoch_fraction", epoch_fraction, isinstance(epoch_fraction, (int, float)) and 0 < epoch_fraction <= 1,
                "a share of the training windows in (0, 1]")
+        _check("crop_fraction", crop_fraction, isinstance(crop_fraction, (int, float)) and 0 < crop_fraction <= 1,
+               "a share of the window in (0, 1] (1: no cropping)")
         _check("weight_decay", weight_decay, isinstance(weight_decay, (int, float)) and weight_decay >= 0,
                "a number >= 0")
         _torch()  # refused before any data is read when torch is missing
         self.channels, self.widths, self.kernel = channels, widths, int(kernel)
         self.epochs, self.batch_size, self.patience = int(epochs), int(batch_size), int(patience)
-        self.epoch_fraction = float(epoch_fraction)
+        self.epoch_fraction, self.crop_fraction = float(epoch_fraction), float(crop_fraction)
         self.learning_rate, self.weight_decay = float(learning_rate), float(weight_decay)
         self.max_train_minutes, self.threads, self.random_state = float(max_train_minutes), int(threads), int(random_state)
         self.net = None
@@ -124,7 +130,8 @@ class WindowCNN:
 
     def hyperparameters(self) -> dict[str, Any]:
         return {"channels": list(self.channels), "widths": list(self.widths), "kernel": self.kernel,
-                "epochs": self.epochs, "epoch_fraction": self.epoch_fraction, "batch_size": self.batch_size, "learning_rate": self.learning_rate,
+                "epochs": self.epochs, "epoch_fraction": self.epoch_fraction,
+                "crop_fraction": self.crop_fraction, "batch_size": self.batch_size, "learning_rate": self.learning_rate,
                 "weight_decay": self.weight_decay, "patience": self.patience,
                 "max_train_minutes": self.max_train_minutes, "threads": self.threads,
                 "random_state": self.random_state}
@@ -172,7 +179,7 @@ class WindowCNN:
         norm = train.meta.attrs.get("normalization") or {}
         speed = train.meta["speed_ms"].to_numpy(np.float64)
         y = train.y.astype(np.float64)
-        keep_train, keep_val = np.isfinite(train.y), np.isfinite(validation.y)
+        keep_train, keep_val = (np.isfinite(w.y) & np.isfinite(w.X).all(axis=(1, 2)) for w in (train, validation))
         self.scales = {"channel_mean": [float(norm[c][0]) for c in self.channels],
                        "channel_std": [float(norm[c][1]) if norm[c][1] > 0 else 1.0 for c in self.channels],
                        "speed_mean": float(speed.mean()), "speed_std": float(speed.std() or 1.0),
@@ -190,6 +197,7 @@ class WindowCNN:
         yv = validation.y[keep_val].astype(np.float64)
         best, best_state, waited, t0 = math.inf, None, 0, time.perf_counter()
         generator = torch.Generator().manual_seed(self.random_state)
+        crop = max(1, round(self.crop_fraction * X.shape[2]))
         self.history = []
         for epoch in range(self.epochs):
             self.net.train()
@@ -197,8 +205,9 @@ class WindowCNN:
             total = 0.0
             for k in range(0, len(order), self.batch_size):
                 idx = order[k:k + self.batch_size]
+                start = int(torch.randint(0, X.shape[2] - crop + 1, (1,), generator=generator))
                 opt.zero_grad()
-                loss = torch.nn.functional.mse_loss(self.net(X[idx], s[idx]), t[idx])
+                loss = torch.nn.functional.mse_loss(self.net(X[idx, :, start:start + crop], s[idx]), t[idx])
                 loss.backward()
                 opt.step()
                 total += float(loss.detach()) * len(idx)
@@ -213,6 +222,9 @@ class WindowCNN:
                 best_state = {k: v.detach().clone() for k, v in self.net.state_dict().items()}
             else:
                 waited += 1
+                if waited % max(1, self.patience // 2) == 0:  # a plateau: halve the step
+                    for group in opt.param_groups:
+                        group["lr"] *= 0.5
             if waited >= self.patience or minutes * (epoch + 2) / (epoch + 1) > self.max_train_minutes:
                 log.info("cnn: stopped after epoch %d (%s); best validation MAE %.3f Hz", epoch + 1,
                          "no improvement" if waited >= self.patience else "time budget", best)
@@ -238,14 +250,42 @@ class WindowCNN:
         """Predictions [Hz] for windows made by :meth:`windows` (normalised)."""
         return self._predict_arrays(w.X, self._speed(w.meta))
 
+    def _stretch_windows(self, root: str | Path, rid: int, window: Any) -> tuple[pd.DataFrame, np.ndarray]:
+        """The windows of run ``rid`` that cover each stretch ``[x0, x0 + length_m)`` of the grid
+        ``window``, per axle: ``T`` samples from the stretch's first sample and ``T`` samples to
+        its last (one window covers ``T`` samples, the stretch ``length_m / v x fs``: at most
+        twice as many at half the top speed of the training data); (keys, X[2 n, C, T])."""
+        from pipeline import storage
+        from pipeline.learning.data import block_bounds
+        from pipeline.learning.windows import make_windows
+
+        sig = storage.load(root, run_ids=[int(rid)], columns=["x_m", *self.channels])
+        win = make_windows(sig, window.length_m, window.hop_m)
+        first, stop = block_bounds(sig["axle"].to_numpy())
+        T = int(self.scales["n_samples"])
+        a, b = win["row_start"].to_numpy(), win["row_stop"].to_numpy()
+        head = np.clip(a, first[a], stop[a] - T)
+        tail = np.clip(b - T, first[a], stop[a] - T)
+        mean = np.asarray(self.scales["channel_mean"], np.float32)[:, None]
+        std = np.asarray(self.scales["channel_std"], np.float32)[:, None]
+        signals = (np.stack([sig[c].to_numpy(np.float32) for c in self.channels]) - mean) / std
+        idx = np.concatenate([head, tail])[:, None] + np.arange(T)[None, :]
+        return win[["run_id", "axle", "window"]], np.ascontiguousarray(signals[:, idx].transpose(1, 0, 2))
+
     def predict_rows(self, root: str | Path, meta: pd.DataFrame, window: Any, label: str) -> np.ndarray:
         """Predictions [Hz] for the rows ``meta`` of a feature table of ``root`` (``run_id``,
-        ``axle``: 0 for the mean over the axles, ``window``) on the grid ``window``."""
+        ``axle``: 0 for the mean over the axles, ``window``, ``speed_ms``) on the grid ``window``:
+        per axle the mean of the two windows that cover the stretch (:meth:`_stretch_windows`),
+        so that the prediction sees the stretch the row's label is averaged over."""
         if meta.empty:
             return np.zeros(0)
-        w = self.windows(root, sorted(meta["run_id"].unique().tolist()), window.length_m, window.hop_m, label)
-        per_axle = pd.DataFrame({"run_id": w.meta["run_id"].to_numpy(), "axle": w.meta["axle"].to_numpy(),
-                                 "window": w.meta["window"].to_numpy(), "pred": self.predict_windows(w)})
+        parts = []
+        for rid, rows in meta.groupby("run_id", sort=True):
+            keys, X = self._stretch_windows(root, int(rid), window)
+            speed = np.full(len(X), float(rows["speed_ms"].iloc[0]))
+            p = self._predict_arrays(X, self._speed(pd.DataFrame({"speed_ms": speed})))
+            parts.append(keys.assign(pred=0.5 * (p[:len(keys)] + p[len(keys):])))
+        per_axle = pd.concat(parts, ignore_index=True)
         mean = per_axle.groupby(["run_id", "window"])["pred"].mean().rename("mean_pred")
         keys = meta[["run_id", "axle", "window"]].astype(np.int64)
         merged = keys.merge(per_axle, on=["run_id", "axle", "window"], how="left").merge(
@@ -253,8 +293,8 @@ class WindowCNN:
         pred = np.where(keys["axle"].to_numpy() == 0, merged["mean_pred"], merged["pred"])
         missing = ~np.isfinite(pred)
         if missing.any():
-            raise ValueError(f"cnn: {int(missing.sum())} feature-table rows of {root} have no window of "
-                             f"{w.meta.attrs['n_samples']} samples (runs {sorted(meta.loc[missing, 'run_id'].unique())})")
+            raise ValueError(f"cnn: {int(missing.sum())} feature-table rows of {root} have no window "
+                             f"(runs {sorted(meta.loc[missing, 'run_id'].unique())})")
         return pred.astype(np.float64)
 
     # -- state (no pickle) ----------------------------------------------------------------

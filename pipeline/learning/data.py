@@ -56,7 +56,7 @@ from pipeline.config.checks import config_error
 from pipeline.learning.windows import make_windows
 
 __all__ = ["SPLIT_NAMES", "NAN_POLICIES", "Windows", "windows", "window_length_samples", "split_run_ids",
-           "check_finished", "plan_windows", "run_windows"]
+           "check_finished", "plan_windows", "run_windows", "block_bounds"]
 
 log = logging.getLogger(__name__)
 
@@ -118,12 +118,13 @@ def window_length_samples(root: str | os.PathLike, length_m: float) -> int:
     return n
 
 
-def _block_ends(axle: np.ndarray) -> np.ndarray:
-    """For every row, the end (exclusive) of its contiguous axle block."""
+def block_bounds(axle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every row, the start and the end (exclusive) of its contiguous axle block."""
     n = axle.size
     change = np.flatnonzero(axle[1:] != axle[:-1]) + 1
-    ends = np.concatenate([change, [n]])
-    return np.repeat(ends, np.diff(np.concatenate([[0], ends])))
+    starts, ends = np.concatenate([[0], change]), np.concatenate([change, [n]])
+    sizes = ends - starts
+    return np.repeat(starts, sizes), np.repeat(ends, sizes)
 
 
 def _run_windows(root: Path, rid: int, speed_ms: float, length_m: float, hop_m: float, channels: list[str],
@@ -133,7 +134,7 @@ def _run_windows(root: Path, rid: int, speed_ms: float, length_m: float, hop_m: 
     sig = storage.load(root, run_ids=[rid], axles=axles, columns=cols)
     win = make_windows(sig, length_m, hop_m)
     start = win["row_start"].to_numpy()
-    ends = _block_ends(sig["axle"].to_numpy())
+    ends = block_bounds(sig["axle"].to_numpy())[1]
     fits = start + n_samples <= ends[np.minimum(start, len(sig) - 1)] if len(sig) else np.zeros(0, bool)
     dropped["short"] += int((~fits).sum())
     win, start = win.loc[fits].reset_index(drop=True), start[fits]
