@@ -62,10 +62,10 @@ validate: $(STAMP)
 train: $(STAMP) data/datasets/train_small/runs.parquet data/datasets/test_small/runs.parquet
 	$(PY) -m pipeline.train n_jobs=-1 $(ARGS)
 
-## the 1-D CNN on raw windows (model=cnn; torch, CPU build) -> data/models/cnn/, scored on held-out
-## runs and on test_small like make train's models; about 10 minutes on 2 cores
+## the 1-D CNN on raw windows (model=cnn; torch, CPU build), the ensemble and their mean (model=blend)
+## -> data/models/cnn/, scored on held-out runs and on test_small like make train's models; about 7 min
 train-cnn: $(TORCH_STAMP) data/datasets/train_small/runs.parquet data/datasets/test_small/runs.parquet
-	$(PY) -m pipeline.train model=cnn name=cnn n_jobs=-1 $(ARGS)
+	$(PY) -m pipeline.train model=blend name=cnn n_jobs=-1 $(ARGS)
 
 ## the learning curve of make train's models (8 ... 512 training runs, 2 draws each) -> data/models/learning_curve/
 ## learning_curve.png and metrics.json; about 6 minutes on top of a make train

@@ -57,7 +57,7 @@ def trained(tmp_path_factory):
     _with_stats(data, splits["train"])
     other = _with_stats(write_synthetic_dataset(base / "other", n_runs=3, seed=8, length_m=300.0), [0, 1, 2])
     metrics = T.run(_compose("train", [f"dataset_dir={data}", f"test_dataset_dir={other}",
-                                       f"output_root={base / 'models'}", "name=m", "model=cnn", "seed=1",
+                                       f"output_root={base / 'models'}", "name=m", "model=blend", "seed=1",
                                        "intervals.min_band_windows=5", *WINDOW, *SMALL]))
     return base / "models" / "m", metrics, data, other, base
 
@@ -67,7 +67,6 @@ def test_the_cnn_learns_the_resonance_frequency_from_raw_windows(trained):
     the mean predictor's MAE is ~7 Hz, a network that reads the resonance is far below it."""
     _, metrics, _, _, _ = trained
     cnn, dummy = metrics["models"]["cnn"], metrics["models"]["dummy"]
-    assert metrics["best_model"] == "cnn"
     assert cnn["r2"] > 0.75, cnn  # 0.84 measured
     assert cnn["mae_hz"] < 0.5 * dummy["mae_hz"], (cnn, dummy)  # 0.40 measured
     assert metrics["test_dataset"]["models"]["cnn"]["overall"]["r2"] > 0.5  # 3 runs of another seed: 0.68
@@ -122,11 +121,25 @@ def test_the_saved_state_reloads_and_evaluate_scores_it_like_training_did(traine
         assert "torch" not in z.read("schema.json").decode()  # arrays and settings only
     report = EV.run(_compose("evaluate", [f"model_path={folder}", f"dataset_dir={other}",
                                           f"output_root={base / 'eval'}", "name=e", "plots.n_psd_windows=0"]))
-    assert report["main_model"] == "cnn"
+    assert {"cnn", "blend", "ensemble"} <= set(report["models"])
     ev = pd.read_parquet(base / "eval" / "e" / "predictions.parquet")
     tr = pd.read_parquet(folder / "test_dataset" / "predictions.parquet")
-    np.testing.assert_allclose(ev["pred_cnn"], tr["pred_cnn"], rtol=1e-6)
+    for name in ("cnn", "blend"):
+        np.testing.assert_allclose(ev[f"pred_{name}"], tr[f"pred_{name}"], rtol=1e-6)
     assert {"lower_hz", "upper_hz"} <= set(ev.columns) and held["pred_cnn"].notna().all()
+
+
+def test_the_blend_is_the_mean_of_its_members_wherever_it_is_scored(trained):
+    """model=blend: on the held-out runs, on the test dataset and after reloading the saved
+    blend, its prediction is the mean of the ensemble's and the network's."""
+    folder, metrics, _, other, _ = trained
+    assert metrics["models"]["blend"]["members"] == ["ensemble", "cnn"]
+    for file in (folder / "predictions.parquet", folder / "test_dataset" / "predictions.parquet"):
+        p = pd.read_parquet(file)
+        np.testing.assert_allclose(p["pred_blend"], 0.5 * (p["pred_ensemble"] + p["pred_cnn"]), rtol=1e-12)
+    blend = load_bundle(folder / "models" / "blend.skops")["pipeline"]
+    assert type(blend.models["cnn"]).__name__ == "WindowCNN"
+    assert metrics["models"]["blend"]["mae_hz"] < max(metrics["models"][m]["mae_hz"] for m in ("ensemble", "cnn"))
 
 
 def test_the_same_seed_gives_the_same_network_and_another_seed_another(trained):
@@ -149,13 +162,15 @@ def test_the_same_seed_gives_the_same_network_and_another_seed_another(trained):
     ("model.cnn.scaler=standard", "model.cnn.scaler", "none: a window model normalises"),
     ("model.cnn.regressor.channels=[acc_ms2,acc_bogie_ms2]", "model.cnn.regressor.channels", "lacks ['acc_bogie_ms2']"),
     ("observable_only=true", "observable_only", "false with the window model 'cnn'"),
+    ("model.blend.regressor.members=[ensemble,nope]", "model.blend.regressor.members", "not ['nope']"),
+    ("model.blend.regressor.members=[cnn]", "model.blend.regressor", "two or more distinct model names"),
 ])
 def test_bad_settings_are_refused_before_any_model_is_written(trained, tmp_path, override, key, shown):
     _, _, data, _, _ = trained
     if override.startswith("observable_only"):  # needs the flag in the dataset to reach the window-model rule
         data = _with_stats(write_synthetic_dataset(tmp_path / "obs", n_runs=3, observable_max_hz=40.0), [0, 1, 2])
     cfg = _compose("train", [f"dataset_dir={data}", "test_dataset_dir=null", f"output_root={tmp_path / 'm'}",
-                             "model=cnn", *WINDOW, *SMALL, override])
+                             "model=blend" if "blend" in override else "model=cnn", *WINDOW, *SMALL, override])
     with pytest.raises(ConfigError) as err:
         T.run(cfg)
     assert err.value.key == key and shown in str(err.value), str(err.value)

@@ -16,7 +16,7 @@ Loading a model runs none of its code: bundles are stored with ``skops.io`` (a z
 schema and numpy arrays, no pickle), and :func:`load_bundle` first reads the schema and
 refuses a file that names any type outside :data:`SAVED_TYPES` (the types ``pipeline.train``
 saves), then loads it with exactly those types trusted. A pickle (``.joblib``, ``.pkl``) is
-never loaded (docs/training.md, "Trust model"). A window model (``model=cnn``) is saved as its
+never loaded (docs/training.md, "Trust model"). A window model (``model=cnn``, ``model=blend``) is saved as its
 state (:meth:`pipeline.learning.cnn.WindowCNN.to_state`: settings and NumPy arrays, the same
 trusted types) and rebuilt from it on loading.
 """
@@ -180,13 +180,20 @@ def load_bundle(path: str | os.PathLike, key: str = "model_path") -> dict[str, A
     return bundle
 
 
+def restore_state(state: dict[str, Any]) -> Any:
+    """The fitted window model of a saved state, by its ``kind``: the CNN or a blend."""
+    from pipeline.learning import blend, cnn
+
+    if state.get("kind") == blend.STATE_KIND:
+        return blend.MeanOfModels.from_state(state, restore_state)
+    return cnn.WindowCNN.from_state(state)
+
+
 def _restore_window_model(state: dict[str, Any], key: str, where: str, wanted: str) -> Any:
     """The fitted window model of a saved state (a dict of arrays and settings: no code runs
     but the network's own constructor); a ConfigError naming ``key`` when it does not load."""
-    from pipeline.learning.cnn import WindowCNN
-
     try:
-        return WindowCNN.from_state(state)
+        return restore_state(state)
     except ModuleNotFoundError as exc:
         raise config_error(key, where, f"{wanted}; this one is a window model, which needs {exc}") from None
     except Exception as exc:  # a state of another version, a tensor missing or of another shape

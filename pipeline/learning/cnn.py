@@ -272,11 +272,13 @@ class WindowCNN:
         idx = np.concatenate([head, tail])[:, None] + np.arange(T)[None, :]
         return win[["run_id", "axle", "window"]], np.ascontiguousarray(signals[:, idx].transpose(1, 0, 2))
 
-    def predict_rows(self, root: str | Path, meta: pd.DataFrame, window: Any, label: str) -> np.ndarray:
+    def predict_rows(self, root: str | Path, meta: pd.DataFrame, window: Any, label: str,
+                     X: np.ndarray | None = None) -> np.ndarray:
         """Predictions [Hz] for the rows ``meta`` of a feature table of ``root`` (``run_id``,
         ``axle``: 0 for the mean over the axles, ``window``, ``speed_ms``) on the grid ``window``:
         per axle the mean of the two windows that cover the stretch (:meth:`_stretch_windows`),
-        so that the prediction sees the stretch the row's label is averaged over."""
+        so that the prediction sees the stretch the row's label is averaged over (``X``, the
+        rows' features, is not read)."""
         if meta.empty:
             return np.zeros(0)
         parts = []

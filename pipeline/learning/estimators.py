@@ -46,7 +46,7 @@ def predict(model: Any, X: np.ndarray, meta: Any, root: Any, window: Any, label:
     dataset ``root``: a window model reads the rows' windows (on the grid ``window``), the
     others the features."""
     if is_window_model(model):
-        return np.asarray(model.predict_rows(root, meta, window, label), dtype=np.float64)
+        return np.asarray(model.predict_rows(root, meta, window, label, X), dtype=np.float64)
     return np.asarray(model.predict(X), dtype=np.float64)
 
 

@@ -141,7 +141,7 @@ def _fit(config: TrainConfig, root: Path, models: dict[str, Any], X: np.ndarray,
     log.info("split (%s): %d training runs, %d validation runs (interval calibration), %d held-out runs %s",
              method, len(train_ids) - len(validation), len(validation), len(test_ids), test_ids)
     ev = fit_and_evaluate(X, y, groups, models, test_ids, config.split.cv_folds, fit_mask)
-    fit_window_models(ev, models, root, meta, y, validation, config)
+    fit_window_models(ev, models, root, X, meta, y, validation, config)
     return ev, _calibrate(config, ev, X, y, meta, root, calibration), validation, method
 
 
@@ -257,6 +257,14 @@ def _check_window_models(config: TrainConfig, models: dict[str, Any], roots: lis
         if config.observable_only:
             raise config_error("observable_only", True, f"false with the window model {name!r} (model.{name}), "
                                "which is fitted on every window of the training runs")
+        members = getattr(model, "members", None)
+        if members is not None:  # a blend: its members are other entries of the model group
+            bad = [m for m in members if m == name or m not in models or m in BASELINES]
+            if bad:
+                raise config_error(f"model.{name}.regressor.members", list(members),
+                                   f"names of other entries of the model group ({sorted(set(models) - {name} - set(BASELINES))}); "
+                                   f"not {bad}")
+            continue
         for r in roots:
             model.check_dataset(r, f"model.{name}.regressor.channels")
 
