@@ -63,7 +63,7 @@ train: $(STAMP) data/datasets/train_small/runs.parquet data/datasets/test_small/
 	$(PY) -m pipeline.train n_jobs=-1 $(ARGS)
 
 ## the 1-D CNN on raw windows (model=cnn; torch, CPU build), the ensemble and their mean (model=blend)
-## -> data/models/cnn/, scored on held-out runs and on test_small like make train's models; about 7 min
+## -> data/models/cnn/, scored on held-out runs and on test_small like make train's models; under 10 min
 train-cnn: $(TORCH_STAMP) data/datasets/train_small/runs.parquet data/datasets/test_small/runs.parquet
 	$(PY) -m pipeline.train model=blend name=cnn n_jobs=-1 $(ARGS)
 

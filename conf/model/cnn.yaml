@@ -6,7 +6,7 @@ cnn:
   scaler: none              # the network normalises its input with meta/stats.json
   regressor:
     _target_: pipeline.learning.cnn.WindowCNN
-    channels: [acc_ms2, acc_bogie_ms2, acc_car_body_ms2]
+    channels: [acc_ms2, acc_bogie_ms2, acc_bogie_centre_ms2, acc_car_body_ms2]   # every acceleration channel
     widths: [16, 32, 32, 32, 32]   # channels of the conv blocks (stride 2 each)
     kernel: 5               # samples (10 ms at 500 Hz)
     epochs: 200             # at most; stopped early after `patience` epochs without a better validation MAE
@@ -16,6 +16,6 @@ cnn:
     batch_size: 128
     learning_rate: 0.002
     weight_decay: 0.0001
-    max_train_minutes: 6.5  # the fit stops before an epoch would end past this (make train-cnn: about 10 min in all)
+    max_train_minutes: 5.5  # the fit stops before an epoch would end past this (make train-cnn: under 10 min in all)
     threads: 2
     random_state: ${seed}

@@ -2,7 +2,7 @@
 CPU build of the ``[torch]`` extra) that reads the acceleration channels of each axle's window
 as :func:`pipeline.data.windows` cuts them, the path a user's own training code takes.
 
-* Input: ``x[C, T]``, every acceleration channel (``acc_ms2``, ``acc_bogie_ms2``,
+* Input: ``x[C, T]``, every acceleration channel (``acc_ms2``, ``acc_bogie_ms2``, ``acc_bogie_centre_ms2``,
   ``acc_car_body_ms2`` by default), standardised with the train split's mean and std of
   ``meta/stats.json`` (``normalize=True``), and the run speed [m/s] (standardised) beside the
   pooled features: the sleeper-passing and wheel-rotation lines move with the speed.
@@ -49,7 +49,7 @@ __all__ = ["ACCELERATION_CHANNELS", "STATE_KIND", "WindowCNN"]
 log = logging.getLogger(__name__)
 
 #: the acceleration channels of a dataset's signals, the network's input by default
-ACCELERATION_CHANNELS = ("acc_ms2", "acc_bogie_ms2", "acc_car_body_ms2")
+ACCELERATION_CHANNELS = ("acc_ms2", "acc_bogie_ms2", "acc_bogie_centre_ms2", "acc_car_body_ms2")
 #: ``kind`` of a saved state (the ``pipeline`` entry of a bundle)
 STATE_KIND = "pipeline.learning.cnn.WindowCNN"
 TORCH_HINT = ("torch, the [torch] extra: pip install -e '.[torch]' --extra-index-url "
@@ -99,7 +99,7 @@ class WindowCNN:
                  widths: list[int] | tuple[int, ...] = (16, 32, 32, 32, 32), kernel: int = 5, epochs: int = 200,
                  epoch_fraction: float = 0.25, crop_fraction: float = 0.75, batch_size: int = 128,
                  learning_rate: float = 2e-3, weight_decay: float = 1e-4, patience: int = 16,
-                 max_train_minutes: float = 6.5, threads: int = 2, random_state: int = 0):
+                 max_train_minutes: float = 5.5, threads: int = 2, random_state: int = 0):
         channels, widths = [str(c) for c in channels], [int(w) for w in widths]
         _check("channels", channels, len(channels) >= 1 and len(set(channels)) == len(channels),
                "one or more distinct signal columns, e.g. [acc_ms2, acc_bogie_ms2, acc_car_body_ms2]")
