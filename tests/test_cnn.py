@@ -192,3 +192,15 @@ def test_without_torch_the_error_names_the_extra(monkeypatch):
     monkeypatch.setattr(C.importlib.util, "find_spec", lambda name, *a: None if name == "torch" else real(name, *a))
     with pytest.raises(ModuleNotFoundError, match=r"\[torch\] extra.*download\.pytorch\.org/whl/cpu"):
         C.WindowCNN()
+
+
+def test_early_stopping_runs_are_the_validation_split_or_a_seeded_share_of_the_training_runs():
+    from pipeline.learning.window_training import early_stopping_runs
+
+    assert early_stopping_runs([1, 2, 3, 4], [9, 8], seed=0) == ([1, 2, 3, 4], [8, 9])
+    runs = list(range(40))
+    fit, stop = early_stopping_runs(runs, [], seed=3)
+    assert len(stop) == 6 and not set(fit) & set(stop) and sorted(fit + stop) == runs  # round(0.15 x 40)
+    assert early_stopping_runs(runs, [], seed=3) == (fit, stop) != early_stopping_runs(runs, [], seed=4)
+    with pytest.raises(ValueError, match="needs >= 2 training runs"):
+        early_stopping_runs([5], [], seed=0)
