@@ -133,26 +133,11 @@ class Clock:
 def timed_solver_class(clock: Clock):
     """exudyn's implicit solver with InitializeSolver / SolveSteps / FinalizeSolver timed."""
     class Timed(exu.MainSolverImplicitSecondOrder):
-        def InitializeSolver(self, *a):
-            start = time.process_time()
-            try:
-                return super().InitializeSolver(*a)
-            finally:
-                clock.s["solver_initialise"] = clock.s.get("solver_initialise", 0.0) + time.process_time() - start
+        pass
 
-        def SolveSteps(self, *a):
-            start = time.process_time()
-            try:
-                return super().SolveSteps(*a)
-            finally:
-                clock.s["solve_steps"] = clock.s.get("solve_steps", 0.0) + time.process_time() - start
-
-        def FinalizeSolver(self, *a):
-            start = time.process_time()
-            try:
-                return super().FinalizeSolver(*a)
-            finally:
-                clock.s["solver_finalise"] = clock.s.get("solver_finalise", 0.0) + time.process_time() - start
+    for name, label in (("InitializeSolver", "solver_initialise"), ("SolveSteps", "solve_steps"),
+                        ("FinalizeSolver", "solver_finalise")):
+        clock.wrap(Timed, name, label)
     return Timed
 
 
