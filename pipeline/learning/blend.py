@@ -3,9 +3,9 @@ feature models and the CNN on raw windows averaged with equal weights. Their err
 partly correlated (docs/training.md, "A deep baseline"): the trees and networks of the
 ensemble read normalised spectra, the CNN the raw signals.
 
-A blend is a window model (it predicts rows of the feature table through
-:func:`pipeline.learning.estimators.predict`, which gives it the features and the dataset):
-``pipeline.train`` fits its members as entries of their own and then binds them
+A blend predicts through :func:`pipeline.learning.estimators.predict` (the mean of its
+members' predictions, each from the features or the windows it reads) and is handled like a
+window model: ``pipeline.train`` fits its members as entries of their own and then binds them
 (:meth:`MeanOfModels.bind`). Saved as its state (:meth:`MeanOfModels.to_state`): each member
 in its own saved form (a scikit-learn pipeline, or a window model's state), no pickle.
 """
@@ -13,8 +13,6 @@ in its own saved form (a scikit-learn pipeline, or a window model's state), no p
 from __future__ import annotations
 
 from typing import Any
-
-import numpy as np
 
 __all__ = ["STATE_KIND", "MeanOfModels"]
 
@@ -40,11 +38,6 @@ class MeanOfModels:
             raise ValueError(f"blend: members {missing} were not fitted")
         self.models = {m: fitted[m] for m in self.members}
         return self
-
-    def predict_rows(self, root: Any, meta: Any, window: Any, label: str, X: np.ndarray | None = None) -> np.ndarray:
-        from pipeline.learning.estimators import predict
-
-        return np.mean([predict(m, X, meta, root, window, label) for m in self.models.values()], axis=0)
 
     def to_state(self) -> dict[str, Any]:
         return {"kind": STATE_KIND, "members": list(self.members),

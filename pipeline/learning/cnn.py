@@ -161,10 +161,14 @@ class WindowCNN:
         w = windows(root, length_m, hop_m, self.channels, label, split=sorted(run_ids), n_samples=n_samples,
                     normalize=not self.scales, nan_policy="keep")
         if self.scales:
-            mean = np.asarray(self.scales["channel_mean"], np.float32)[None, :, None]
-            std = np.asarray(self.scales["channel_std"], np.float32)[None, :, None]
-            w.X[...] = (w.X - mean) / std
+            w.X[...] = self._standardise(w.X)
         return w
+
+    def _standardise(self, x: np.ndarray) -> np.ndarray:
+        """Signals ``x[..., C, samples]`` standardised with the training data's channel mean and std."""
+        mean = np.asarray(self.scales["channel_mean"], np.float32)[:, None]
+        std = np.asarray(self.scales["channel_std"], np.float32)[:, None]
+        return (x - mean) / std
 
     def _speed(self, meta: pd.DataFrame) -> np.ndarray:
         return ((meta["speed_ms"].to_numpy(np.float64) - self.scales["speed_mean"]) /
@@ -266,19 +270,15 @@ class WindowCNN:
         a, b = win["row_start"].to_numpy(), win["row_stop"].to_numpy()
         head = np.clip(a, first[a], stop[a] - T)
         tail = np.clip(b - T, first[a], stop[a] - T)
-        mean = np.asarray(self.scales["channel_mean"], np.float32)[:, None]
-        std = np.asarray(self.scales["channel_std"], np.float32)[:, None]
-        signals = (np.stack([sig[c].to_numpy(np.float32) for c in self.channels]) - mean) / std
+        signals = self._standardise(np.stack([sig[c].to_numpy(np.float32) for c in self.channels]))
         idx = np.concatenate([head, tail])[:, None] + np.arange(T)[None, :]
         return win[["run_id", "axle", "window"]], np.ascontiguousarray(signals[:, idx].transpose(1, 0, 2))
 
-    def predict_rows(self, root: str | Path, meta: pd.DataFrame, window: Any, label: str,
-                     X: np.ndarray | None = None) -> np.ndarray:
+    def predict_rows(self, root: str | Path, meta: pd.DataFrame, window: Any, label: str) -> np.ndarray:
         """Predictions [Hz] for the rows ``meta`` of a feature table of ``root`` (``run_id``,
         ``axle``: 0 for the mean over the axles, ``window``, ``speed_ms``) on the grid ``window``:
         per axle the mean of the two windows that cover the stretch (:meth:`_stretch_windows`),
-        so that the prediction sees the stretch the row's label is averaged over (``X``, the
-        rows' features, is not read)."""
+        so that the prediction sees the stretch the row's label is averaged over."""
         if meta.empty:
             return np.zeros(0)
         parts = []

@@ -24,10 +24,11 @@ import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
 
 from pipeline.config.checks import config_error
+from pipeline.learning.blend import MeanOfModels
 from pipeline.learning.config import ModelConfig
 
 __all__ = ["PeakFrequencyRegressor", "SeedAveragedRegressor", "Evaluation", "build_models", "split_runs", "regression_metrics",
-           "fit_and_evaluate", "is_window_model", "predict", "MODEL_LIBRARIES"]
+           "fit_and_evaluate", "is_window_model", "is_blend", "predict", "predict_all", "MODEL_LIBRARIES"]
 
 log = logging.getLogger(__name__)
 
@@ -36,18 +37,45 @@ MODEL_LIBRARIES = ("scikit-learn", "skops", "numpy", "pandas", "matplotlib", "to
 
 
 def is_window_model(model: Any) -> bool:
-    """A model that predicts from the dataset's raw windows (``predict_rows``: the CNN of
-    :mod:`pipeline.learning.cnn`), not from the feature table."""
-    return callable(getattr(model, "predict_rows", None))
+    """A model that is not a scikit-learn estimator of the feature table: one that predicts from
+    the dataset's raw windows (``predict_rows``: the CNN of :mod:`pipeline.learning.cnn`), or a
+    blend of fitted models (:mod:`pipeline.learning.blend`)."""
+    return callable(getattr(model, "predict_rows", None)) or is_blend(model)
+
+
+def is_blend(model: Any) -> bool:
+    """The mean of other fitted models (:mod:`pipeline.learning.blend`)."""
+    return isinstance(model, MeanOfModels)
 
 
 def predict(model: Any, X: np.ndarray, meta: Any, root: Any, window: Any, label: str) -> np.ndarray:
     """Predictions [Hz] of a fitted model for the feature-table rows ``X`` / ``meta`` of the
     dataset ``root``: a window model reads the rows' windows (on the grid ``window``), the
     others the features."""
+    return _predict(model, X, meta, root, window, label, {})
+
+
+def _predict(model: Any, X: np.ndarray, meta: Any, root: Any, window: Any, label: str,
+             known: dict[int, np.ndarray]) -> np.ndarray:
+    """:func:`predict`; ``known``: predictions already made for these rows, by ``id`` of the model
+    object (a blend's member found there is not run again)."""
+    if id(model) in known:
+        return known[id(model)]
+    if is_blend(model):
+        return np.mean([_predict(m, X, meta, root, window, label, known) for m in model.models.values()], axis=0)
     if is_window_model(model):
-        return np.asarray(model.predict_rows(root, meta, window, label, X), dtype=np.float64)
+        return np.asarray(model.predict_rows(root, meta, window, label), dtype=np.float64)
     return np.asarray(model.predict(X), dtype=np.float64)
+
+
+def predict_all(models: Mapping[str, Any], X: np.ndarray, meta: Any, root: Any, window: Any,
+                label: str) -> dict[str, np.ndarray]:
+    """:func:`predict` of every model, in their order; a blend averages the predictions of those
+    of its members that are among ``models`` instead of running them again."""
+    known: dict[int, np.ndarray] = {}
+    for m in sorted(models.values(), key=is_blend):  # the blends last
+        known[id(m)] = _predict(m, X, meta, root, window, label, known)
+    return {n: known[id(m)] for n, m in models.items()}
 
 
 class PeakFrequencyRegressor(RegressorMixin, BaseEstimator):

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipeline.learning.estimators import predict
+from pipeline.learning.estimators import predict_all
 from pipeline.learning.intervals import ConformalBands, coverage_report
 from pipeline.learning.feature_table import build_feature_table
 from pipeline.learning.features import FeatureSpec
@@ -42,7 +42,7 @@ def score_models(models: Mapping[str, Any], X: np.ndarray, y: np.ndarray, meta: 
     """(predictions, :func:`~pipeline.learning.scoring.score` of each) of every fitted model
     on the feature-table rows ``X`` / ``meta`` of ``root`` (window models read their windows)."""
     obs = observable_mask(meta)
-    preds = {n: predict(m, X, meta, root, window, label) for n, m in models.items()}
+    preds = predict_all(models, X, meta, root, window, label)
     return preds, {n: score(y, p, obs, band_width_hz) for n, p in preds.items()}
 
 

@@ -57,7 +57,8 @@ from pipeline import storage
 from pipeline.config.checks import config_error
 from pipeline.config.typed import build, to_plain
 from pipeline.learning.bundle import MODEL_FILE, SUFFIX, check_fit, dataset_fit, fit_config, save_bundle
-from pipeline.learning.estimators import Evaluation, build_models, fit_and_evaluate, is_window_model, predict, split_runs
+from pipeline.learning.estimators import (Evaluation, build_models, fit_and_evaluate, is_blend, is_window_model,
+                                          predict_all, split_runs)
 from pipeline.learning.evaluation_folder import log_scores, score_dataset, write_evaluation
 from pipeline.learning.feature_table import build_feature_table, usable_runs
 from pipeline.learning.features import OBSERVABLE
@@ -141,7 +142,7 @@ def _fit(config: TrainConfig, root: Path, models: dict[str, Any], X: np.ndarray,
     log.info("split (%s): %d training runs, %d validation runs (interval calibration), %d held-out runs %s",
              method, len(train_ids) - len(validation), len(validation), len(test_ids), test_ids)
     ev = fit_and_evaluate(X, y, groups, models, test_ids, config.split.cv_folds, fit_mask)
-    fit_window_models(ev, models, root, X, meta, y, validation, config)
+    fit_window_models(ev, models, root, meta, y, validation, config)
     return ev, _calibrate(config, ev, X, y, meta, root, calibration), validation, method
 
 
@@ -152,8 +153,8 @@ def _calibrate(config: TrainConfig, ev: Evaluation, X: np.ndarray, y: np.ndarray
     if not calibration.any():
         log.warning("no validation split in meta/splits.json: the models carry no prediction intervals")
         return {}
-    return {n: calibrate(y[calibration], predict(m, X[calibration], meta.loc[calibration], root, config.window,
-                                                 config.label), config.intervals) for n, m in ev.models.items()}
+    preds = predict_all(ev.models, X[calibration], meta.loc[calibration], root, config.window, config.label)
+    return {n: calibrate(y[calibration], p, config.intervals) for n, p in preds.items()}
 
 
 def _bundle_common(config: TrainConfig, metrics: dict, root: Path) -> dict[str, Any]:
@@ -257,11 +258,10 @@ def _check_window_models(config: TrainConfig, models: dict[str, Any], roots: lis
         if config.observable_only:
             raise config_error("observable_only", True, f"false with the window model {name!r} (model.{name}), "
                                "which is fitted on every window of the training runs")
-        members = getattr(model, "members", None)
-        if members is not None:  # a blend: its members are other entries of the model group
-            bad = [m for m in members if m == name or m not in models or m in BASELINES]
+        if is_blend(model):  # its members are other entries of the model group
+            bad = [m for m in model.members if m == name or m not in models or m in BASELINES]
             if bad:
-                raise config_error(f"model.{name}.regressor.members", list(members),
+                raise config_error(f"model.{name}.regressor.members", list(model.members),
                                    f"names of other entries of the model group ({sorted(set(models) - {name} - set(BASELINES))}); "
                                    f"not {bad}")
             continue

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipeline.learning.estimators import Evaluation, is_window_model, predict, regression_metrics
+from pipeline.learning.estimators import Evaluation, is_blend, is_window_model, regression_metrics
 
 __all__ = ["VALIDATION_FRACTION", "early_stopping_runs", "fit_window_models"]
 
@@ -35,14 +35,14 @@ def early_stopping_runs(train_run_ids: list[int], validation: list[int], seed: i
     return [r for r in train_run_ids if r not in set(stop)], stop
 
 
-def fit_window_models(ev: Evaluation, models: dict[str, Any], root: Any, X: np.ndarray, meta: pd.DataFrame,
-                      y: np.ndarray, validation: list[int], config: Any) -> None:
+def fit_window_models(ev: Evaluation, models: dict[str, Any], root: Any, meta: pd.DataFrame, y: np.ndarray,
+                      validation: list[int], config: Any) -> None:
     """Fit every window model of ``models`` and add it, its held-out predictions and metrics
     to ``ev`` (``config``: :class:`~pipeline.learning.config.TrainConfig`); then bind every
     blend (:mod:`pipeline.learning.blend`) to its fitted members and score it likewise."""
     window, label = config.window, config.label
     for name, model in models.items():
-        if not is_window_model(model) or hasattr(model, "bind"):
+        if not is_window_model(model) or is_blend(model):
             continue
         fit_runs, stop_runs = early_stopping_runs(ev.train_run_ids, validation, config.seed)
         t0 = time.perf_counter()
@@ -62,12 +62,11 @@ def fit_window_models(ev: Evaluation, models: dict[str, Any], root: Any, X: np.n
         log.info("%-20s MAE %.3f Hz  RMSE %.3f Hz  R2 %s  (fit %.1f s, %d epochs)", name, m["mae_hz"], m["rmse_hz"],
                  "n/a" if m["r2"] is None else f"{m['r2']:.3f}", fit_s, m["epochs"])
     for name, model in models.items():  # the blends, once their members are fitted
-        if hasattr(model, "bind"):
+        if is_blend(model):
             model.bind({m: ev.models[m] for m in model.members})
             held = ev.test_mask
-            pred = predict(model, X[held], meta.loc[held], root, window, label)
-            ev.metrics[name] = {**regression_metrics(y[held], pred), "fit_s": 0.0, "members": list(model.members)}
-            ev.models[name], ev.predictions[name] = model, pred
-            log.info("%-20s MAE %.3f Hz  RMSE %.3f Hz  R2 %s  (the mean of %s)", name, ev.metrics[name]["mae_hz"],
-                     ev.metrics[name]["rmse_hz"], "n/a" if ev.metrics[name]["r2"] is None else
-                     f"{ev.metrics[name]['r2']:.3f}", ", ".join(model.members))
+            pred = np.mean([ev.predictions[m] for m in model.members], axis=0)  # predict() of the blend
+            m = {**regression_metrics(y[held], pred), "fit_s": 0.0, "members": list(model.members)}
+            ev.metrics[name], ev.models[name], ev.predictions[name] = m, model, pred
+            log.info("%-20s MAE %.3f Hz  RMSE %.3f Hz  R2 %s  (the mean of %s)", name, m["mae_hz"], m["rmse_hz"],
+                     "n/a" if m["r2"] is None else f"{m['r2']:.3f}", ", ".join(model.members))
